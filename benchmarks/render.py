@@ -1,0 +1,357 @@
+"""Clip rendering speed: Winnow's path against bare ``mujoco.Renderer`` and gymnasium's default.
+
+For HalfCheetah-v5, Reacher-v5 (random-action rollouts) and the mountain-car curve renderer,
+at 240x240, it measures in one run:
+
+* bare: a ``mujoco.Renderer`` loop with the same scene flags (shadows and reflections off)
+  and the same camera: set qpos, ``mj_forward``, ``update_scene``, ``render``; no encoding;
+  for the curve task, ``CurveRenderer.frames`` alone.
+* Winnow: ``render_clip``: the same rendering plus H.264 encoding and the atomic writes.
+* gymnasium default: ``gym.make(env_id, render_mode="rgb_array", width=240, height=240)``,
+  ``set_state`` then ``render()`` (its default camera, shadows and reflections on).
+
+"Per core" is frames per CPU-second: this process's CPU time plus its ffmpeg children's,
+which is what bounds a pool with one worker per core. The wall figure is one process, with
+ffmpeg free to run on another core. Each measurement is repeated and the median kept.
+Finally, a batch of candidates is rendered with ``render_batch`` and timed end to end.
+
+    python benchmarks/render.py            # about a minute on 2 cores
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+# trainer.render chooses MUJOCO_GL; it must come before anything imports mujoco.
+from trainer.render import (
+    GL_BACKEND,
+    ClipJob,
+    RenderSettings,
+    presets,
+    render_batch,
+    render_clip,
+)
+
+# isort: split
+import mujoco
+import numpy as np
+
+logger = logging.getLogger("benchmarks.render")
+
+SETTINGS = RenderSettings()
+FACTORIES = "trainer.render.presets"
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    env_id: str | None  # gymnasium id for rollouts and the rgb_array baseline
+    factory: str  # function name in trainer.render.presets
+
+
+TASKS = (
+    Task("HalfCheetah-v5", "HalfCheetah-v5", "half_cheetah"),
+    Task("Reacher-v5", "Reacher-v5", "reacher"),
+    Task("mountain car (curve)", None, "mountain_car"),
+)
+
+
+@dataclass(frozen=True)
+class Timing:
+    frames: int
+    wall_s: float
+    cpu_s: float  # this process (all threads) plus finished children (ffmpeg)
+
+    @property
+    def fps_per_core(self) -> float:
+        return self.frames / self.cpu_s
+
+    @property
+    def fps_wall(self) -> float:
+        return self.frames / self.wall_s
+
+
+def timed(fn: Callable[[], int]) -> Timing:
+    """Run ``fn`` (returns frames made) and measure wall and CPU time, children included."""
+    child0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    frames = fn()
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    child1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    child = (child1.ru_utime + child1.ru_stime) - (child0.ru_utime + child0.ru_stime)
+    return Timing(frames, wall, cpu + child)
+
+
+def rollout_qpos(env_id: str, steps: int, seed: int) -> np.ndarray:
+    """``(steps + 1, nq)`` qpos of a random-action rollout (reset when an episode ends)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    rows = [env.unwrapped.data.qpos.copy()]
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+        rows.append(env.unwrapped.data.qpos.copy())
+    env.close()
+    return np.array(rows)
+
+
+def curve_qpos(steps: int) -> np.ndarray:
+    """The car swinging between both ends of the range."""
+    low, high = presets.MOUNTAIN_CAR_X_RANGE
+    phase = np.linspace(0, 4 * np.pi, steps + 1)
+    return (low + (high - low) * (0.5 - 0.5 * np.cos(phase)))[:, None]
+
+
+def bare_mujoco(
+    winnow_renderer: presets.MujocoRenderer,
+    qpos: np.ndarray,
+    *,
+    shadows_and_reflections: bool = False,
+) -> Callable[[], int]:
+    """A bare ``mujoco.Renderer`` loop on the same model, flags and camera as Winnow's."""
+    model = winnow_renderer.model
+    data = mujoco.MjData(model)
+    renderer = mujoco.Renderer(model, height=SETTINGS.height, width=SETTINGS.width)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows_and_reflections
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows_and_reflections
+    camera = winnow_renderer._camera  # same placement; lookat updated like Winnow's
+    track = winnow_renderer._track_id
+
+    def run() -> int:
+        for row in qpos:
+            data.qpos[:] = row
+            mujoco.mj_forward(model, data)
+            if track >= 0:
+                camera.lookat[:2] = data.xpos[track][:2]
+            renderer.update_scene(data, camera=camera)
+            renderer.render()
+        return len(qpos)
+
+    return run
+
+
+def gym_default(env_id: str, qpos: np.ndarray) -> tuple[Callable[[], int], Callable[[], None]]:
+    import gymnasium as gym
+
+    env = gym.make(env_id, render_mode="rgb_array", width=SETTINGS.width, height=SETTINGS.height)
+    env.reset(seed=0)
+    base = env.unwrapped
+    qvel = np.zeros(base.model.nv)
+
+    def run() -> int:
+        for row in qpos:
+            base.set_state(row, qvel)
+            env.render()
+        return len(qpos)
+
+    return run, env.close
+
+
+def measure_task(task: Task, frames: int, gym_frames: int, repeats: int, out: Path) -> dict:
+    factory = getattr(presets, task.factory)
+    qpos = rollout_qpos(task.env_id, frames - 1, seed=1) if task.env_id else curve_qpos(frames - 1)
+    dt = 1.0 / SETTINGS.fps  # one frame per qpos row: no resampling
+    renderer = factory(SETTINGS)
+    sum(1 for _ in renderer.frames(qpos[:10]))  # warm-up
+    if task.env_id:
+        bare = bare_mujoco(renderer, qpos)
+    else:
+
+        def bare() -> int:
+            return sum(1 for _ in renderer.frames(qpos))
+
+    info = None
+
+    def winnow() -> int:
+        nonlocal info
+        info = render_clip(
+            renderer,
+            qpos,
+            dt=dt,
+            mp4_path=out / f"{task.factory}.mp4",
+            poster_path=out / f"{task.factory}.jpg",
+            settings=SETTINGS,
+        )
+        return info.frames
+
+    bare()
+    bares, winnows = [], []
+    for _ in range(repeats):  # interleaved, so drifts in machine load hit both alike
+        bares.append(timed(bare))
+        winnows.append(timed(winnow))
+    gyms: list[Timing] = []
+    if task.env_id:
+        run_gym, close_gym = gym_default(task.env_id, qpos[:gym_frames])
+        run_gym()
+        gyms = [timed(run_gym) for _ in range(max(1, repeats - 1))]
+        close_gym()
+    if hasattr(renderer, "close"):
+        renderer.close()
+
+    def med(timings: list[Timing], attr: str) -> float:
+        return statistics.median(getattr(t, attr) for t in timings) if timings else float("nan")
+
+    return {
+        "task": task.name,
+        "bare": med(bares, "fps_per_core"),
+        "winnow": med(winnows, "fps_per_core"),
+        "gym": med(gyms, "fps_per_core"),
+        "bare_wall": med(bares, "fps_wall"),
+        "winnow_wall": med(winnows, "fps_wall"),
+        "gym_wall": med(gyms, "fps_wall"),
+        "bytes": info.bytes,
+        "clip_frames": info.frames,
+    }
+
+
+def measure_batch(clips: int, frames: int, processes: int, out: Path) -> dict:
+    qpos = rollout_qpos("HalfCheetah-v5", clips * frames, seed=2)
+    jobs = [
+        ClipJob(
+            mp4_path=out / f"batch{i}.mp4",
+            poster_path=out / f"batch{i}.jpg",
+            dt=1.0 / SETTINGS.fps,
+            qpos=qpos[i * frames : (i + 1) * frames],
+            renderer_factory=f"{FACTORIES}:half_cheetah",
+        )
+        for i in range(clips)
+    ]
+    start = time.perf_counter()
+    infos = render_batch(jobs, processes=processes)
+    wall = time.perf_counter() - start
+    return {
+        "clips": clips,
+        "frames": frames,
+        "processes": processes,
+        "wall_s": wall,
+        "mean_bytes": statistics.mean(i.bytes for i in infos),
+        "total_frames": sum(i.frames for i in infos),
+    }
+
+
+def probe_gl(frames: int) -> None:
+    """Child mode: bare HalfCheetah fps per core with this process's MUJOCO_GL, as JSON."""
+    renderer = presets.half_cheetah(SETTINGS)
+    qpos = rollout_qpos("HalfCheetah-v5", frames - 1, seed=1)
+    result: dict[str, float | str] = {"gl": GL_BACKEND}
+    for label, on in (("flags_off", False), ("flags_on", True)):
+        run = bare_mujoco(renderer, qpos, shadows_and_reflections=on)
+        run()
+        result[label] = timed(run).fps_per_core
+    from OpenGL import GL
+
+    result["gl_renderer"] = GL.glGetString(GL.GL_RENDERER).decode()
+    renderer.close()
+    print(json.dumps(result))
+
+
+def gl_backends(frames: int) -> list[dict]:
+    rows = []
+    for backend in ("osmesa", "egl"):
+        env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
+        proc = subprocess.run(
+            [sys.executable, __file__, "--probe-gl", "--frames", str(frames)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        if proc.returncode:
+            rows.append({"gl": backend, "error": proc.stderr.strip().splitlines()[-1]})
+        else:
+            rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return rows
+
+
+def machine() -> str:
+    cpu = platform.processor() or "cpu"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+
+
+def fmt(value: float, digits: int = 0) -> str:
+    return "n/a" if value != value else f"{value:,.{digits}f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=240, help="frames per measured clip")
+    parser.add_argument("--gym-frames", type=int, default=60, help="frames for gymnasium's path")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats per measurement")
+    parser.add_argument("--batch", type=int, default=20, help="candidates in the batch")
+    parser.add_argument("--batch-frames", type=int, default=200, help="frames per candidate")
+    parser.add_argument("--processes", type=int, default=2, help="worker processes for the batch")
+    parser.add_argument("--probe-gl", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    if args.probe_gl:
+        probe_gl(args.frames)
+        return
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        tasks = [measure_task(t, args.frames, args.gym_frames, args.repeats, out) for t in TASKS]
+        batch = measure_batch(args.batch, args.batch_frames, args.processes, out)
+    backends = gl_backends(args.frames)
+
+    print(
+        f"MUJOCO_GL={GL_BACKEND}; {machine()}; {SETTINGS.width}x{SETTINGS.height}, "
+        f"crf {SETTINGS.crf}, preset {SETTINGS.preset}, {args.frames}-frame clips\n"
+    )
+    print(
+        "| task | Winnow / bare | Winnow / gym default | Winnow fps/core | bare fps/core "
+        "| gym default fps/core | Winnow / bare, wall | Winnow fps, wall | bytes/clip |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in tasks:
+        print(
+            f"| {r['task']} | {fmt(r['winnow'] / r['bare'], 2)} | {fmt(r['winnow'] / r['gym'], 1)} "
+            f"| {fmt(r['winnow'])} | {fmt(r['bare'])} | {fmt(r['gym'])} "
+            f"| {fmt(r['winnow_wall'] / r['bare_wall'], 2)} | {fmt(r['winnow_wall'])} "
+            f"| {r['bytes']:,} ({r['clip_frames']} frames) |"
+        )
+    print(
+        f"\nBatch: {batch['clips']} HalfCheetah candidates x {batch['frames']} frames on "
+        f"{batch['processes']} processes: {batch['wall_s']:.1f} s wall (target <= 30 s), "
+        f"{batch['total_frames'] / batch['wall_s']:.0f} frames/s, "
+        f"{batch['mean_bytes'] / 1e3:.0f} kB per clip.\n"
+    )
+    print("| MUJOCO_GL | bare fps/core, shadows+reflections off | on | off / on | GL_RENDERER |")
+    print("|---|---|---|---|---|")
+    for b in backends:
+        if "error" in b:
+            print(f"| {b['gl']} | failed: {b['error']} | | | |")
+        else:
+            print(
+                f"| {b['gl']} | {fmt(b['flags_off'])} | {fmt(b['flags_on'])} "
+                f"| {fmt(b['flags_off'] / b['flags_on'], 1)} | {b['gl_renderer']} |"
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""The cost-estimator identity, and density-ratio recovery on a problem with known densities."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from trainer.irl import (
+    CostNet,
+    IRLSettings,
+    PairBatch,
+    cost_estimate,
+    discriminator_logit,
+    make_optimizer,
+    train_discriminator,
+)
+
+
+def test_cost_estimator_identity_holds():
+    """log(1 - D) - log D - log pi = c_theta for D = exp(-c) / (exp(-c) + pi)."""
+    gen = torch.Generator().manual_seed(0)
+    cost = torch.randn(1000, generator=gen, dtype=torch.float64) * 3
+    log_pi = torch.randn(1000, generator=gen, dtype=torch.float64) * 2
+    d_closed_form = torch.exp(-cost) / (torch.exp(-cost) + torch.exp(log_pi))
+    d = torch.sigmoid(discriminator_logit(cost, log_pi))
+    torch.testing.assert_close(d, d_closed_form, rtol=1e-9, atol=1e-12)
+    torch.testing.assert_close(cost_estimate(d, log_pi), cost, rtol=1e-7, atol=1e-7)
+
+
+def _normal_log_pdf(x: torch.Tensor, mean: float, std: float) -> torch.Tensor:
+    return -0.5 * ((x - mean) / std) ** 2 - math.log(std) - 0.5 * math.log(2 * math.pi)
+
+
+def test_trained_discriminator_recovers_density_ratio():
+    """With pi = N(0, 1) and the selected set ~ N(1, 0.5), D / (1 - D) -> p_E / pi."""
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    n = 20_000
+    obs = np.zeros((n, 1), dtype=np.float32)
+    expert = PairBatch(obs, rng.normal(1.0, 0.5, size=(n, 1)).astype(np.float32))
+    policy = PairBatch(obs, rng.normal(0.0, 1.0, size=(n, 1)).astype(np.float32))
+    settings = IRLSettings(
+        hidden=(32, 32),
+        learning_rate=3e-3,
+        updates_per_round=3000,
+        batch_size=512,
+        grad_penalty=0.0,
+        weight_decay=0.0,
+    )
+    cost = CostNet.for_data(policy.obs, policy.actions, settings.hidden)
+    stats = train_discriminator(
+        cost,
+        make_optimizer(cost, settings),
+        selected=expert,
+        policy=policy,
+        log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
+        settings=settings,
+        rng=rng,
+    )
+    grid = torch.linspace(0.2, 1.8, 9).unsqueeze(-1)
+    with torch.no_grad():
+        logit = discriminator_logit(
+            cost(torch.zeros_like(grid), grid), _normal_log_pdf(grid, 0, 1).squeeze(-1)
+        )
+    true_log_ratio = (_normal_log_pdf(grid, 1.0, 0.5) - _normal_log_pdf(grid, 0.0, 1.0)).squeeze(-1)
+    assert torch.max(torch.abs(logit - true_log_ratio)) < 0.25
+    # and c_theta itself is -log p_E there, the normalized expert density (log Z = 0)
+    with torch.no_grad():
+        learned = cost(torch.zeros_like(grid), grid)
+    assert torch.max(torch.abs(learned + _normal_log_pdf(grid, 1.0, 0.5).squeeze(-1))) < 0.25
+    assert stats.accuracy > 0.6

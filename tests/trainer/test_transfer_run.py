@@ -1,0 +1,161 @@
+"""Two-episode smoke runs through the real store, and resume after an interrupted run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from trainer.config import TransferConfig
+from trainer.emulator import Emulator, EmulatorSettings
+from trainer.labelers import EmulatorLabeler
+from trainer.run import resume_or_create
+from trainer.store import effective_verdicts, list_candidates, list_episodes, selected_candidates
+from trainer.types import CandidateSource, EpisodeState, RunState, SelectionReason
+from trainer.worker import TransferWorker
+
+TASK = "mountaincar-two-peaks"
+
+
+def _config(**kw) -> TransferConfig:
+    return TransferConfig(
+        task=TASK, budget="smoke", render=False, emulator=EmulatorSettings(temperature=10.0), **kw
+    )
+
+
+def _labeler(factory, seed=0):
+    return EmulatorLabeler(
+        Emulator(EmulatorSettings(temperature=10.0), np.random.default_rng(seed)), factory
+    )
+
+
+def test_smoke_run_fills_the_store(factory, data_dir):
+    run = resume_or_create(factory, _config(), data_dir)
+    stats = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
+    assert [s.episode for s in stats] == [1, 2]
+    with factory.begin() as session:
+        episodes = list_episodes(session, run.id)
+        assert [e.index for e in episodes] == [0, 1, 2]
+        assert all(e.state is EpisodeState.SELECTED for e in episodes)
+        demos = list_candidates(session, episodes[0].id)
+        assert demos and all(c.source is CandidateSource.DEMO for c in demos)
+        for episode in episodes[1:]:
+            candidates = list_candidates(session, episode.id)
+            assert len(candidates) == 8
+            assert all(c.source is CandidateSource.GENERATED for c in candidates)
+            assert all((data_dir / run.artifacts_dir / c.traj_path).exists() for c in candidates)
+            verdicts = effective_verdicts(session, episode.id)
+            assert len(verdicts) == 8  # the emulator judged every candidate, one row each
+            rejected = [c for c, v in verdicts.items() if "reject" in v.values()]
+            assert len(rejected) <= 4
+            members = selected_candidates(session, episode.id)
+            accepted = [c for c, r in members if r is SelectionReason.ACCEPTED]
+            put_back = [c for c, r in members if r is SelectionReason.PUT_BACK]
+            assert len(accepted) == 8 - len(rejected)
+            assert len(put_back) == round(0.2 * len(rejected))
+            assert episode.stats["rejection_rate"] == len(rejected) / 8
+            assert (data_dir / episode.checkpoint_path / "policy.zip").exists()
+    with sqlite3.connect(data_dir / "winnow.db") as db:
+        assert db.execute("select state from runs").fetchone()[0] == RunState.DONE.value
+
+
+class _Crash(Exception):
+    pass
+
+
+class _CrashingLabeler:
+    """Gives verdicts in episode 1, then dies in the middle of episode 2's labeling."""
+
+    def __init__(self, inner):
+        self.inner, self.calls = inner, 0
+
+    def label(self, episode_id, batch):
+        self.calls += 1
+        if self.calls == 2:
+            raise _Crash
+        self.inner.label(episode_id, batch)
+
+
+def test_interrupted_run_resumes_from_last_completed_episode(factory, data_dir):
+    run = resume_or_create(factory, _config(seed=3), data_dir)
+    with pytest.raises(_Crash):
+        TransferWorker(
+            factory, run.id, _CrashingLabeler(_labeler(factory)), data_dir=data_dir
+        ).run_all()
+    with factory.begin() as session:
+        states = {e.index: e.state for e in list_episodes(session, run.id)}
+    assert states == {
+        0: EpisodeState.SELECTED,
+        1: EpisodeState.SELECTED,
+        2: EpisodeState.AWAITING_VERDICTS,
+    }
+    with factory.begin() as session:
+        first = {
+            c.traj_path for c in list_candidates(session, list_episodes(session, run.id)[1].id)
+        }
+
+    again = resume_or_create(factory, _config(seed=3), data_dir)
+    assert again.id == run.id
+    stats = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
+    assert [s.episode for s in stats] == [2]  # episode 1 was not redone
+    with factory.begin() as session:
+        episodes = list_episodes(session, run.id)
+        assert [e.state for e in episodes] == [EpisodeState.SELECTED] * 3
+        assert {c.traj_path for c in list_candidates(session, episodes[1].id)} == first
+        assert len(list_candidates(session, episodes[2].id)) == 8  # exactly one batch
+
+
+def test_killed_cli_run_resumes(data_dir):
+    """kill -9 of `winnow train` after episode 1, then the same command finishes the run."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli",
+        "train",
+        "--task",
+        TASK,
+        "--emulator",
+        "--budget",
+        "smoke",
+        "--no-render",
+        "--data-dir",
+        str(data_dir),
+        "--seed",
+        "5",
+    ]
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = data_dir / "winnow.db"
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline:
+            if db.exists():
+                with sqlite3.connect(db) as conn:
+                    row = conn.execute(
+                        "select count(*) from episodes where \"index\" = 1 and state = 'selected'"
+                    ).fetchone()
+                if row[0]:
+                    break
+            time.sleep(0.05)
+        else:
+            pytest.fail("episode 1 never completed")
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-2000:]
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("select count(*) from runs").fetchone()[0] == 1
+        assert conn.execute("select state from runs").fetchone()[0] == "done"
+        per_episode = conn.execute(
+            'select e."index", count(c.id) from episodes e join candidates c on c.episode_id = e.id '
+            'where e."index" > 0 group by e."index" order by e."index"'
+        ).fetchall()
+        assert per_episode == [(1, 8), (2, 8)]
+        assert conn.execute("pragma integrity_check").fetchone()[0] == "ok"

@@ -1,0 +1,105 @@
+"""The worker's configuration: one frozen dataclass, defaults defined once, budget presets."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from trainer.emulator import EmulatorSettings
+from trainer.irl import IRLSettings
+from trainer.policy import PolicySettings
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much work an episode gets."""
+
+    first_episode_steps: int
+    """Environment steps of episode 1 (imitating B_0 from the behaviour-cloning warm start)."""
+    episode_steps: int
+    """Environment steps of every later episode."""
+    candidates: int
+    """K: candidates sampled and judged per episode."""
+    max_episodes: int
+    """M: the last episode."""
+    eval_episodes: int
+    """Evaluation rollouts per episode, deterministic and stochastic each."""
+    bc_epochs: int
+    """Behaviour-cloning epochs before episode 1."""
+
+
+BUDGETS: dict[str, Budget] = {
+    "smoke": Budget(
+        first_episode_steps=4096,
+        episode_steps=2048,
+        candidates=8,
+        max_episodes=2,
+        eval_episodes=4,
+        bc_epochs=20,
+    ),
+    "default": Budget(
+        first_episode_steps=100_000,
+        episode_steps=40_960,
+        candidates=50,
+        max_episodes=10,
+        eval_episodes=20,
+        bc_epochs=300,
+    ),
+    "paper": Budget(
+        first_episode_steps=400_000,
+        episode_steps=100_000,
+        candidates=100,
+        max_episodes=10,
+        eval_episodes=50,
+        bc_epochs=300,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    """Everything one transfer run depends on; written next to its results."""
+
+    task: str
+    """Registered task name (see `winnow tasks`)."""
+    seed: int = 0
+    """Seeds everything, once, at the entry point."""
+    budget: str = "default"
+    """Budget preset: smoke, default or paper."""
+    beta: float = 0.2
+    """Fraction of the rejected candidates put back into the selected set at random."""
+    epsilon: float = 0.1
+    """Stop once the rejection rate of an episode falls below this."""
+    render: bool = True
+    """Render a clip of every candidate (the emulator does not need them)."""
+    policy: PolicySettings = field(default_factory=PolicySettings)
+    irl: IRLSettings = field(default_factory=IRLSettings)
+    emulator: EmulatorSettings | None = None
+    """Scripted expert settings, or None when people give the verdicts."""
+
+    def __post_init__(self) -> None:
+        if self.budget not in BUDGETS:
+            raise ValueError(f"unknown budget {self.budget!r}; choose one of {', '.join(BUDGETS)}")
+        if not 0.0 <= self.beta <= 1.0:
+            raise ValueError("beta must be in [0, 1]")
+
+    @property
+    def budget_settings(self) -> Budget:
+        return BUDGETS[self.budget]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TransferConfig:
+        data = dict(data)
+        data["policy"] = PolicySettings(**_tuples(data.get("policy", {})))
+        data["irl"] = IRLSettings(**_tuples(data.get("irl", {})))
+        if data.get("emulator") is not None:
+            data["emulator"] = EmulatorSettings(**data["emulator"])
+        return cls(**data)
+
+
+def _tuples(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}

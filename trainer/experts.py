@@ -1,0 +1,189 @@
+"""PPO experts on known costs: the basic task's mode experts (demos) and the target oracle.
+
+The shipped files per task live in ``trainer/tasks/shipped/<task>/``:
+``expert_<mode>.zip`` (SB3 PPO), ``oracle.zip``, ``demos.npz`` (``B_0``) and
+``experts.json`` (learning curves and the true costs of each policy, for the plots).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+
+from trainer.rollout import rollout, sb3_actor
+from trainer.tasks import CostFn, CostReward, Task
+from trainer.types import Trajectory
+
+log = logging.getLogger(__name__)
+
+SHIPPED = Path(__file__).parent / "tasks" / "shipped"
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """Mean true costs of the deterministic policy after ``steps`` environment steps."""
+
+    steps: int
+    cost: float
+
+
+def shipped_dir(task: Task) -> Path:
+    return SHIPPED / task.name
+
+
+def train_ppo(
+    task: Task,
+    cost: CostFn,
+    *,
+    seed: int,
+    total_timesteps: int | None = None,
+    eval_every: int = 25_000,
+    eval_episodes: int = 10,
+    progress: bool = False,
+) -> tuple[PPO, list[CurvePoint]]:
+    """Train SB3 PPO on reward ``-cost`` and record its learning curve on that cost."""
+    cfg = task.expert_ppo
+    env = make_vec_env(lambda: CostReward(task.make_env(), cost), n_envs=cfg.n_envs, seed=seed)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=cfg.n_steps,
+        batch_size=cfg.batch_size,
+        n_epochs=cfg.n_epochs,
+        learning_rate=cfg.learning_rate,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        ent_coef=cfg.ent_coef,
+        policy_kwargs={"log_std_init": cfg.log_std_init, "net_arch": list(cfg.net_arch)},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    curve: list[CurvePoint] = []
+    best: list = [np.inf, None]
+    rng = np.random.default_rng(seed + 10_000)
+
+    class _Curve(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps // eval_every > len(curve):
+                trajs = rollout(
+                    task, sb3_actor(model.policy, deterministic=True), eval_episodes, rng
+                )
+                obs = np.concatenate([t.obs[:-1] for t in trajs])
+                act = np.concatenate([t.actions for t in trajs])
+                mean = float(cost(obs, act).sum() / eval_episodes)
+                curve.append(CurvePoint(self.num_timesteps, mean))
+                if mean < best[0]:  # keep the best evaluated policy (PPO can oscillate)
+                    best[:] = [mean, copy.deepcopy(model.policy.state_dict())]
+                log.info("%s: %d steps, cost %.3f", task.name, self.num_timesteps, mean)
+            return True
+
+    model.learn(
+        total_timesteps=total_timesteps or cfg.total_timesteps,
+        callback=_Curve(),
+        progress_bar=progress,
+    )
+    env.close()
+    if best[1] is not None:
+        model.policy.load_state_dict(best[1])
+    return model, curve
+
+
+def record_demos(
+    task: Task, experts: list[PPO], n: int, rng: np.random.Generator
+) -> list[Trajectory]:
+    """``n`` demonstrations, the experts taking turns so every mode is in ``B_0``."""
+    acts = [sb3_actor(experts[i % len(experts)].policy, deterministic=True) for i in range(n)]
+    return rollout(task, acts, n, rng)
+
+
+def save_demos(path: Path, demos: list[Trajectory]) -> None:
+    arrays = {}
+    for name in ("obs", "actions", "qpos", "qvel", "basic_costs", "target_costs"):
+        arrays[name] = np.stack([getattr(d, name) for d in demos])
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_demos(path: Path) -> list[Trajectory]:
+    with np.load(path) as data:
+        n = data["obs"].shape[0]
+        return [
+            Trajectory(
+                obs=data["obs"][i],
+                actions=data["actions"][i],
+                qpos=data["qpos"][i],
+                qvel=data["qvel"][i],
+                basic_costs=data["basic_costs"][i],
+                target_costs=data["target_costs"][i],
+            )
+            for i in range(n)
+        ]
+
+
+@dataclass(frozen=True)
+class ExpertReport:
+    """What ``winnow demos`` made, for the plots and the README."""
+
+    task: str
+    seed: int
+    n_demos: int
+    mode_curves: list[list[CurvePoint]]
+    oracle_curve: list[CurvePoint]
+    demo_basic_cost: float
+    demo_target_cost: float
+    demo_modes: list[int]
+    oracle_target_cost: float
+    oracle_basic_cost: float
+
+
+def make_shipped(
+    task: Task, *, seed: int, n_demos: int, out: Path | None = None, progress: bool = False
+) -> ExpertReport:
+    """Train the mode experts and the oracle, record demos, write them under ``out``."""
+    out = out or shipped_dir(task)
+    out.mkdir(parents=True, exist_ok=True)
+    experts, curves = [], []
+    for mode, cost in enumerate(task.mode_costs):
+        model, curve = train_ppo(task, cost, seed=seed + mode, progress=progress)
+        model.save(out / f"expert_{mode}.zip")
+        experts.append(model)
+        curves.append(curve)
+    oracle, oracle_curve = train_ppo(task, task.target_cost, seed=seed + 100, progress=progress)
+    oracle.save(out / "oracle.zip")
+    rng = np.random.default_rng(seed)
+    demos = record_demos(task, experts, n_demos, rng)
+    save_demos(out / "demos.npz", demos)
+    oracle_trajs = rollout(task, sb3_actor(oracle.policy, deterministic=True), 50, rng)
+    report = ExpertReport(
+        task=task.name,
+        seed=seed,
+        n_demos=n_demos,
+        mode_curves=curves,
+        oracle_curve=oracle_curve,
+        demo_basic_cost=float(np.mean([d.basic_cost for d in demos])),
+        demo_target_cost=float(np.mean([d.target_cost for d in demos])),
+        demo_modes=[i % len(experts) for i in range(n_demos)],
+        oracle_target_cost=float(np.mean([t.target_cost for t in oracle_trajs])),
+        oracle_basic_cost=float(np.mean([t.basic_cost for t in oracle_trajs])),
+    )
+    (out / "experts.json").write_text(json.dumps(asdict(report), indent=1))
+    return report
+
+
+def load_experts(task: Task) -> list[PPO]:
+    base = shipped_dir(task)
+    return [PPO.load(base / f"expert_{m}.zip", device="cpu") for m in range(len(task.mode_costs))]
+
+
+def load_oracle(task: Task) -> PPO:
+    return PPO.load(shipped_dir(task) / "oracle.zip", device="cpu")

@@ -1,0 +1,180 @@
+"""Enhanced adversarial MaxEnt IRL at the state-action level (Jing et al. 2019, Sec. 4).
+
+A cost network ``c_theta(s, a)`` and the current policy ``pi`` define the discriminator
+
+    D(s, a) = exp(-c_theta(s, a)) / (exp(-c_theta(s, a)) + pi(a | s)),
+
+so its logit is ``log D - log(1 - D) = -c_theta(s, a) - log pi(a | s)`` and the paper's cost
+estimator ``c~ = log(1 - D) - log D - log pi`` equals ``c_theta`` (up to ``log Z``).
+``D`` is trained by binary cross-entropy: pairs of the selected set ``B_{i-1}`` are labelled 1,
+pairs sampled from ``pi`` are labelled 0. The policy's reward is the logit itself.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+LogProbFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+"""``log pi(a | s)`` of the current policy for batches ``obs (n, d)``, ``actions (n, k)``."""
+
+
+@dataclass(frozen=True)
+class IRLSettings:
+    """Discriminator (cost network) settings."""
+
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the cost network."""
+    learning_rate: float = 1e-3
+    """Adam learning rate of the cost network."""
+    updates_per_round: int = 16
+    """Discriminator minibatch updates per PPO rollout."""
+    updates_first_round: int = 300
+    """Updates in an episode's first round: the selected set has just changed."""
+    batch_size: int = 256
+    """Minibatch size, per class (selected set and policy samples)."""
+    replay_rounds: int = 4
+    """Policy samples of this many recent rollouts are kept for the discriminator."""
+    grad_penalty: float = 0.1
+    """Weight of the gradient penalty on the cost w.r.t. its inputs at selected pairs."""
+    weight_decay: float = 1e-4
+    """L2 weight decay (AdamW) of the cost network."""
+    entropy_weight: float = 1.0
+    """Weight of ``-log pi`` in the policy's reward (1 is the paper's ``log D - log(1-D)``)."""
+
+
+class CostNet(nn.Module):
+    """``c_theta(s, a)``: an MLP on inputs standardized with fixed statistics of ``B_0``."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: tuple[int, ...],
+        *,
+        mean: np.ndarray,
+        std: np.ndarray,
+    ) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
+        layers: list[nn.Module] = []
+        width = obs_dim + act_dim
+        for h in hidden:
+            layers += [nn.Linear(width, h), nn.Tanh()]
+            width = h
+        layers.append(nn.Linear(width, 1))
+        self.mlp = nn.Sequential(*layers)
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        x = (torch.cat([obs, actions], dim=-1) - self.mean) / self.std
+        return self.mlp(x).squeeze(-1)
+
+    @classmethod
+    def for_data(cls, obs: np.ndarray, actions: np.ndarray, hidden: tuple[int, ...]) -> CostNet:
+        x = np.concatenate([obs, actions], axis=1)
+        return cls(obs.shape[1], actions.shape[1], hidden, mean=x.mean(0), std=x.std(0))
+
+    def numpy_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return self(_t(obs), _t(actions)).numpy().astype(np.float64)
+
+
+def discriminator_logit(cost: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
+    """``log D - log(1 - D) = -c_theta(s, a) - log pi(a | s)``."""
+    return -cost - log_pi
+
+
+def cost_estimate(d: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
+    """The paper's estimator ``c~ = log(1 - D) - log D - log pi`` (equals ``c_theta``)."""
+    return torch.log1p(-d) - torch.log(d) - log_pi
+
+
+@dataclass(frozen=True)
+class PairBatch:
+    """State-action pairs: ``obs (n, obs_dim)``, ``actions (n, act_dim)``, float32."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.obs.shape[0] != self.actions.shape[0]:
+            raise ValueError("obs and actions must have the same number of rows")
+
+    def __len__(self) -> int:
+        return int(self.obs.shape[0])
+
+
+@dataclass(frozen=True)
+class DiscriminatorStats:
+    """Mean over one round's discriminator updates."""
+
+    loss: float
+    accuracy_selected: float
+    """Fraction of selected pairs with ``D > 1/2``."""
+    accuracy_policy: float
+    """Fraction of policy pairs with ``D < 1/2``."""
+    grad_penalty: float
+
+    @property
+    def accuracy(self) -> float:
+        return (self.accuracy_selected + self.accuracy_policy) / 2.0
+
+
+def train_discriminator(
+    cost: CostNet,
+    optimizer: torch.optim.Optimizer,
+    *,
+    selected: PairBatch,
+    policy: PairBatch,
+    log_prob: LogProbFn,
+    settings: IRLSettings,
+    rng: np.random.Generator,
+    updates: int | None = None,
+) -> DiscriminatorStats:
+    """Update ``c_theta`` by BCE on selected (label 1) against policy (label 0) pairs."""
+    bce = nn.BCEWithLogitsLoss()
+    totals = np.zeros(4)
+    updates = updates or settings.updates_per_round
+    for _ in range(updates):
+        ie = rng.integers(len(selected), size=settings.batch_size)
+        ip = rng.integers(len(policy), size=settings.batch_size)
+        obs_e, act_e = _t(selected.obs[ie]), _t(selected.actions[ie])
+        obs_p, act_p = _t(policy.obs[ip]), _t(policy.actions[ip])
+        with torch.no_grad():
+            logp_e, logp_p = log_prob(obs_e, act_e), log_prob(obs_p, act_p)
+        obs_e.requires_grad_(True)
+        act_e.requires_grad_(True)
+        cost_e = cost(obs_e, act_e)
+        logit_e = discriminator_logit(cost_e, logp_e)
+        logit_p = discriminator_logit(cost(obs_p, act_p), logp_p)
+        loss = bce(logit_e, torch.ones_like(logit_e)) + bce(logit_p, torch.zeros_like(logit_p))
+        # Gradient penalty at the selected pairs (zero-centred, as in R1) keeps the learned
+        # cost smooth, so the policy's reward does not explode where D is over-confident.
+        grads = torch.autograd.grad(cost_e.sum(), (obs_e, act_e), create_graph=True)
+        penalty = sum(g.pow(2).sum(dim=1) for g in grads).mean()
+        optimizer.zero_grad()
+        (loss + settings.grad_penalty * penalty).backward()
+        optimizer.step()
+        totals += [
+            loss.item(),
+            (logit_e > 0).float().mean().item(),
+            (logit_p < 0).float().mean().item(),
+            penalty.item(),
+        ]
+    mean = totals / updates
+    return DiscriminatorStats(float(mean[0]), float(mean[1]), float(mean[2]), float(mean[3]))
+
+
+def make_optimizer(cost: CostNet, settings: IRLSettings) -> torch.optim.Optimizer:
+    return torch.optim.AdamW(
+        cost.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay
+    )
+
+
+def _t(x: np.ndarray) -> torch.Tensor:
+    return torch.as_tensor(x, dtype=torch.float32)

@@ -1,0 +1,190 @@
+"""SB3 PPO whose reward is the discriminator's logit ``-c_theta(s, a) - log pi(a | s)``.
+
+The environments return reward 0. After each rollout, ``LearnedReward`` (an SB3 callback)
+runs one discriminator round on the rollout's pairs against the selected set, relabels the
+rollout with the updated cost, and recomputes returns and advantages before PPO's update, so
+a round of Algorithm 1 (sample, update D, update pi) is exactly one PPO iteration.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+from trainer.irl import (
+    CostNet,
+    DiscriminatorStats,
+    IRLSettings,
+    PairBatch,
+    discriminator_logit,
+    train_discriminator,
+)
+from trainer.tasks import Task
+
+
+@dataclass(frozen=True)
+class PolicySettings:
+    """PPO settings of the transferred policy."""
+
+    n_envs: int = 8
+    """Parallel environments per rollout."""
+    n_steps: int = 256
+    """Steps per environment per rollout (one round = n_envs * n_steps pairs)."""
+    batch_size: int = 256
+    """PPO minibatch size."""
+    n_epochs: int = 10
+    """PPO epochs per rollout."""
+    learning_rate: float = 3e-4
+    """PPO learning rate."""
+    gamma: float = 0.99
+    """Discount."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    log_std_init: float = -1.2
+    """Log std of the Gaussian policy (-1.2: std 0.3): its noise is what people see."""
+    learn_std: bool = False
+    """Let PPO change the std. Off by default: actions are clipped to [-1, 1], so a learned
+    std grows without bound under the -log pi bonus and the candidates turn to noise."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden widths of the policy and value networks."""
+    bc_epochs: int = 200
+    """Behaviour-cloning epochs on B_0 before the first episode (0: no warm start)."""
+
+
+def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
+    """A PPO learner on the task's environment (reward 0: the callback supplies it)."""
+    env = make_vec_env(task.make_env, n_envs=settings.n_envs, seed=seed)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=settings.n_steps,
+        batch_size=settings.batch_size,
+        n_epochs=settings.n_epochs,
+        learning_rate=settings.learning_rate,
+        gamma=settings.gamma,
+        gae_lambda=settings.gae_lambda,
+        ent_coef=0.0,  # the entropy bonus is inside the reward (-log pi)
+        policy_kwargs={"log_std_init": settings.log_std_init, "net_arch": list(settings.net_arch)},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    fix_std(model, settings)
+    return model
+
+
+def fix_std(model: PPO, settings: PolicySettings) -> None:
+    """Freeze the policy's log std unless ``settings.learn_std`` (also after loading)."""
+    model.policy.log_std.requires_grad_(settings.learn_std)
+
+
+def log_prob_fn(model: PPO):
+    """``log pi(a | s)`` of the model's current policy, batched on tensors."""
+
+    def log_prob(obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return model.policy.get_distribution(obs).log_prob(actions)
+
+    return log_prob
+
+
+@dataclass(frozen=True)
+class RoundStats:
+    """One round: a discriminator update on a fresh rollout, then the relabelled reward."""
+
+    discriminator: DiscriminatorStats
+    reward_mean: float
+    """Mean of the raw learned reward ``-c - log pi`` on the rollout."""
+    learned_cost_mean: float
+    policy_std: float
+
+
+class LearnedReward(BaseCallback):
+    """Discriminator round plus relabelling at the end of every PPO rollout."""
+
+    def __init__(
+        self,
+        cost: CostNet,
+        optimizer: torch.optim.Optimizer,
+        *,
+        selected: PairBatch,
+        settings: IRLSettings,
+        reward_rms: RunningMeanStd,
+        rng: np.random.Generator,
+    ) -> None:
+        super().__init__()
+        self.cost = cost
+        self.optimizer = optimizer
+        self.selected = selected
+        self.settings = settings
+        self.reward_rms = reward_rms
+        self.rng = rng
+        self.replay: deque[PairBatch] = deque(maxlen=settings.replay_rounds)
+        self.rounds: list[RoundStats] = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        buf = self.model.rollout_buffer
+        n_steps, n_envs = buf.rewards.shape
+        obs = buf.observations.reshape(n_steps * n_envs, -1)
+        low, high = self.model.action_space.low, self.model.action_space.high
+        actions = np.clip(buf.actions.reshape(n_steps * n_envs, -1), low, high)
+        self.replay.append(PairBatch(obs.astype(np.float32), actions.astype(np.float32)))
+        policy_pairs = PairBatch(
+            np.concatenate([b.obs for b in self.replay]),
+            np.concatenate([b.actions for b in self.replay]),
+        )
+        disc = train_discriminator(
+            self.cost,
+            self.optimizer,
+            selected=self.selected,
+            policy=policy_pairs,
+            log_prob=log_prob_fn(self.model),
+            settings=self.settings,
+            rng=self.rng,
+            updates=self.settings.updates_first_round if not self.rounds else None,
+        )
+        with torch.no_grad():
+            cost = self.cost(torch.as_tensor(obs), torch.as_tensor(actions, dtype=torch.float32))
+            log_pi = torch.as_tensor(buf.log_probs.reshape(-1))
+            # Reward log D - log(1 - D) = -c_theta - log pi: the learned cost plus an
+            # entropy bonus (the log pi of the action as sampled, before clipping).
+            reward = discriminator_logit(cost, self.settings.entropy_weight * log_pi).numpy()
+        self.reward_rms.update(reward)
+        normalized = (reward - self.reward_rms.mean) / np.sqrt(self.reward_rms.var + 1e-8)
+        # buf.rewards holds only SB3's time-limit bootstrap (gamma * V) since env reward is 0.
+        buf.rewards += normalized.reshape(n_steps, n_envs).astype(np.float32)
+        buf.compute_returns_and_advantage(
+            last_values=self.locals["values"], dones=self.locals["dones"]
+        )
+        std = float(torch.exp(self.model.policy.log_std).mean().item())
+        self.rounds.append(RoundStats(disc, float(reward.mean()), float(cost.mean()), std))
+
+
+def pretrain_bc(
+    model: PPO, demos: PairBatch, *, epochs: int, rng: np.random.Generator, batch_size: int = 256
+) -> float:
+    """Behaviour cloning of the policy mean on ``B_0`` (log std untouched); returns final MSE."""
+    policy = model.policy
+    params = [p for name, p in policy.named_parameters() if name != "log_std"]
+    optimizer = torch.optim.Adam(params, lr=1e-3)
+    obs, actions = torch.as_tensor(demos.obs), torch.as_tensor(demos.actions)
+    loss = torch.tensor(0.0)
+    for _ in range(epochs):
+        order = torch.as_tensor(rng.permutation(len(demos)))
+        for start in range(0, len(demos), batch_size):
+            idx = order[start : start + batch_size]
+            mean = policy.get_distribution(obs[idx]).distribution.mean
+            loss = torch.nn.functional.mse_loss(mean, actions[idx])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return float(loss.item())

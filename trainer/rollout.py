@@ -1,0 +1,94 @@
+"""Sampling fixed-horizon trajectories from a policy, many environments in lockstep."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from trainer.tasks import Task, physical_state
+from trainer.types import Trajectory
+
+ActFn = Callable[[np.ndarray], np.ndarray]
+"""Maps a batch of observations ``(n, obs_dim)`` to actions ``(n, act_dim)``."""
+
+
+def rollout(
+    task: Task,
+    act: ActFn | list[ActFn],
+    n: int,
+    rng: np.random.Generator,
+) -> list[Trajectory]:
+    """Sample ``n`` trajectories of ``task.horizon`` steps.
+
+    Args:
+        task: the task whose environment to run.
+        act: one action function for all, or one per trajectory (a mix of experts).
+        n: number of trajectories.
+        rng: seeds each environment's reset.
+
+    Returns:
+        Trajectories with true basic and target costs filled in (for evaluation only).
+    """
+    acts = act if isinstance(act, list) else [act] * n
+    if len(acts) != n:
+        raise ValueError(f"got {len(acts)} action functions for {n} trajectories")
+    envs = [task.make_env() for _ in range(n)]
+    obs = np.stack([env.reset(seed=int(rng.integers(2**31)))[0] for env in envs])
+    states = [physical_state(env) for env in envs]
+    all_obs, all_act = [obs], []
+    qpos, qvel = [np.stack([s[0] for s in states])], [np.stack([s[1] for s in states])]
+    low, high = envs[0].action_space.low, envs[0].action_space.high
+    groups = _group_by_function(acts)
+    for _ in range(task.horizon):
+        action = np.empty((n, low.shape[0]), dtype=np.float64)
+        for fn, idx in groups:
+            action[idx] = fn(obs[idx])
+        action = np.clip(action, low, high)
+        obs = np.stack([env.step(a)[0] for env, a in zip(envs, action, strict=True)])
+        states = [physical_state(env) for env in envs]
+        all_obs.append(obs)
+        all_act.append(action)
+        qpos.append(np.stack([s[0] for s in states]))
+        qvel.append(np.stack([s[1] for s in states]))
+    for env in envs:
+        env.close()
+    obs_t = np.stack(all_obs, axis=1).astype(np.float32)  # (n, T+1, d)
+    act_t = np.stack(all_act, axis=1).astype(np.float32)  # (n, T, k)
+    qpos_t, qvel_t = np.stack(qpos, axis=1), np.stack(qvel, axis=1)
+    return [
+        trajectory_from_arrays(task, obs_t[i], act_t[i], qpos_t[i], qvel_t[i]) for i in range(n)
+    ]
+
+
+def trajectory_from_arrays(
+    task: Task, obs: np.ndarray, actions: np.ndarray, qpos: np.ndarray, qvel: np.ndarray
+) -> Trajectory:
+    """Build a trajectory and compute its true per-step costs on ``(s_t, a_t)``."""
+    return Trajectory(
+        obs=obs,
+        actions=actions,
+        qpos=qpos,
+        qvel=qvel,
+        basic_costs=task.basic_cost(obs[:-1], actions).astype(np.float64),
+        target_costs=task.target_cost(obs[:-1], actions).astype(np.float64),
+    )
+
+
+def _group_by_function(acts: list[ActFn]) -> list[tuple[ActFn, np.ndarray]]:
+    groups: dict[int, tuple[ActFn, list[int]]] = {}
+    for i, fn in enumerate(acts):
+        groups.setdefault(id(fn), (fn, []))[1].append(i)
+    return [(fn, np.array(idx)) for fn, idx in groups.values()]
+
+
+def sb3_actor(policy, *, deterministic: bool) -> ActFn:
+    """Action function of an SB3 policy (raw actions; ``rollout`` clips them)."""
+    import torch
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            tensor = torch.as_tensor(obs, dtype=torch.float32)
+            return policy._predict(tensor, deterministic=deterministic).cpu().numpy()
+
+    return act

@@ -1,0 +1,114 @@
+"""Engine and session setup for the store: SQLite (WAL) by default, any SQLAlchemy URL.
+
+Nothing here runs at import time: the caller makes the engine (in the server's lifespan, or at
+the worker's entry point) and disposes of it.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event, make_url
+from sqlalchemy.engine import Connection
+from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.pool import ConnectionPoolEntry
+
+from trainer.store.models import Base
+
+logger = logging.getLogger(__name__)
+
+DB_FILENAME = "winnow.db"
+BUSY_TIMEOUT_MS = 10_000
+
+# Execution option read by the "begin" hook: how an SQLite transaction starts.
+SQLITE_BEGIN_OPTION = "winnow_sqlite_begin"
+
+
+def sqlite_url(data_dir: Path) -> str:
+    """The URL of the SQLite store file inside ``data_dir``."""
+    return f"sqlite:///{Path(data_dir) / DB_FILENAME}"
+
+
+def make_engine(url: str, **kwargs: Any) -> Engine:
+    """Make an engine for ``url`` and create the tables that are missing.
+
+    For SQLite, every connection gets WAL journaling, foreign keys, a busy timeout and
+    ``synchronous=NORMAL``, and transactions start with ``BEGIN IMMEDIATE``.
+
+    Args:
+        url: Any SQLAlchemy URL, e.g. from :func:`sqlite_url` or ``postgresql+psycopg://...``.
+        **kwargs: Passed on to :func:`sqlalchemy.create_engine`.
+
+    Returns:
+        The engine; the caller disposes of it.
+    """
+    parsed = make_url(url)
+    is_sqlite = parsed.get_backend_name() == "sqlite"
+    database = parsed.database or ""
+    if is_sqlite and database and database != ":memory:" and not database.startswith("file:"):
+        # SQLite creates the file but not its folder.
+        Path(database).parent.mkdir(parents=True, exist_ok=True)
+    engine = create_engine(url, **kwargs)
+    if is_sqlite:
+        _configure_sqlite(engine)
+    Base.metadata.create_all(engine)
+    logger.info("store engine ready: %s", engine.url.render_as_string(hide_password=True))
+    return engine
+
+
+def session_factory(engine: Engine, *, read_only: bool = False) -> sessionmaker[Session]:
+    """A session factory whose objects stay readable after commit.
+
+    Use it as ``with factory.begin() as session:`` so that each unit of work is one
+    transaction.
+
+    Args:
+        engine: From :func:`make_engine`.
+        read_only: On SQLite, start transactions with a plain (deferred) ``BEGIN`` instead of
+            ``BEGIN IMMEDIATE``, so that readers do not queue behind writers. A session made
+            this way must not write: a write that needs to upgrade a stale read snapshot fails
+            with "database is locked" instead of waiting.
+    """
+    bind = engine.execution_options(**{SQLITE_BEGIN_OPTION: "DEFERRED"}) if read_only else engine
+    return sessionmaker(bind=bind, expire_on_commit=False)
+
+
+def _configure_sqlite(engine: Engine) -> None:
+    """Install the connection and transaction hooks for a pysqlite engine.
+
+    This is SQLAlchemy's documented recipe for taking transaction control away from the
+    ``sqlite3`` module ("Using SQLAlchemy to emit BEGIN in lieu of SQLite's transaction
+    control"), with ``BEGIN IMMEDIATE`` instead of ``BEGIN``.
+    """
+
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_connection: Any, connection_record: ConnectionPoolEntry) -> None:
+        # Stop sqlite3 from emitting BEGIN itself (and from committing before DDL); the
+        # "begin" hook below emits it instead.
+        dbapi_connection.isolation_level = None
+        cursor = dbapi_connection.cursor()
+        try:
+            # WAL: readers never block the writer and the writer never blocks readers.
+            cursor.execute("PRAGMA journal_mode=WAL")
+            cursor.execute("PRAGMA foreign_keys=ON")
+            # Wait up to this long for another connection's write lock instead of failing.
+            cursor.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+            # In WAL mode, NORMAL syncs at checkpoints, not at every commit: a committed
+            # transaction survives an application crash, but the last few transactions may
+            # roll back on power loss or an OS crash. The database is never corrupted.
+            cursor.execute("PRAGMA synchronous=NORMAL")
+        finally:
+            cursor.close()
+
+    @event.listens_for(engine, "begin")
+    def _on_begin(conn: Connection) -> None:
+        # BEGIN IMMEDIATE takes the write lock at the start, waiting (busy_timeout) while
+        # another writer holds it. A deferred BEGIN takes it at the first write instead, and
+        # two transactions that both read and then write can then deadlock on the lock
+        # upgrade: SQLite fails one at once with "database is locked", busy_timeout or not.
+        mode = conn.get_execution_options().get(SQLITE_BEGIN_OPTION, "IMMEDIATE")
+        if mode not in ("IMMEDIATE", "DEFERRED", "EXCLUSIVE"):
+            raise ValueError(f"unknown SQLite BEGIN mode {mode!r}")
+        conn.exec_driver_sql(f"BEGIN {mode}")

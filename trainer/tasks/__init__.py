@@ -1,0 +1,23 @@
+"""Task registry: env factories, basic and target costs, shipped demos and experts."""
+
+from trainer.tasks.base import (
+    CostFn,
+    CostReward,
+    PPOSettings,
+    Task,
+    all_tasks,
+    get_task,
+    physical_state,
+    register,
+)
+
+__all__ = [
+    "CostFn",
+    "CostReward",
+    "PPOSettings",
+    "Task",
+    "all_tasks",
+    "get_task",
+    "physical_state",
+    "register",
+]

@@ -1,0 +1,133 @@
+"""What a task is, and the registry that names them.
+
+A task is an environment factory plus two per-step costs: ``c_b`` (the basic task, whose
+experts make the demonstrations) and ``c_tar`` (the target task). ``c_tar`` is ground truth:
+only the emulator and the evaluation read it. The environments themselves return a reward of
+zero, so the learner cannot see either cost by accident; ``CostReward`` turns a cost into a
+reward for the PPO experts and the oracle, which are trained on a known cost on purpose.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+CostFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""Per-step cost ``c(s_t, a_t)``: ``obs (N, obs_dim)``, ``actions (N, act_dim)`` -> ``(N,)``."""
+
+
+@dataclass(frozen=True)
+class PPOSettings:
+    """PPO hyper-parameters for the experts and the oracle of one task."""
+
+    total_timesteps: int = 200_000
+    n_envs: int = 8
+    n_steps: int = 256
+    batch_size: int = 256
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.0
+    log_std_init: float = -0.5
+    net_arch: tuple[int, ...] = (64, 64)
+
+
+@dataclass(frozen=True)
+class Task:
+    """A basic task and a target task on one environment.
+
+    Attributes:
+        name: registry key, e.g. ``"reacher-two-targets"``.
+        description: one line for ``winnow tasks`` and the page.
+        make_env: builds a fresh environment with fixed horizon and reward 0.
+        horizon: steps per episode (no early termination).
+        basic_cost: ``c_b``.
+        target_cost: ``c_tar`` (ground truth; never given to the learner).
+        mode_costs: one training cost per mode of the basic task (left peak, right peak, ...),
+            each minimized by a policy that is also optimal for ``c_b``; the demonstrations
+            mix the experts trained on them so that ``B_0`` really holds every mode.
+        renderer: ``"module:function"`` returning a clip renderer for this task's qpos.
+        emulator_temperature: default ``T`` of the emulator, chosen from the spread of
+            ``C_h`` under the basic expert (see ``winnow demos`` output).
+        expert_ppo: PPO settings for the mode experts and the oracle.
+    """
+
+    name: str
+    description: str
+    make_env: Callable[[], gym.Env]
+    horizon: int
+    basic_cost: CostFn
+    target_cost: CostFn
+    mode_costs: tuple[CostFn, ...]
+    renderer: str
+    emulator_temperature: float
+    expert_ppo: PPOSettings = PPOSettings()
+
+    def hidden_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """The emulator's per-step ``c_h = c_tar - c_b``."""
+        return self.target_cost(obs, actions) - self.basic_cost(obs, actions)
+
+
+class CostReward(gym.Wrapper):
+    """Reward ``-c(s_t, a_t)`` on the observation before the step (for experts and oracles)."""
+
+    def __init__(self, env: gym.Env, cost: CostFn) -> None:
+        super().__init__(env)
+        self._cost = cost
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        clipped = np.clip(action, self.action_space.low, self.action_space.high)
+        cost = self._cost(self._obs[None], np.asarray(clipped)[None])[0]
+        obs, _, terminated, truncated, info = self.env.step(action)
+        self._obs = obs
+        return obs, -float(cost), terminated, truncated, info
+
+
+def physical_state(env: gym.Env) -> tuple[np.ndarray, np.ndarray]:
+    """``(qpos, qvel)`` of an environment, MuJoCo or not (copies)."""
+    inner = env.unwrapped
+    data = getattr(inner, "data", None)
+    if data is not None:
+        return data.qpos.copy(), data.qvel.copy()
+    return inner.physical_state()
+
+
+_REGISTRY: dict[str, Task] = {}
+
+
+def register(task: Task) -> Task:
+    """Add a task to the registry (a module calls this once at import)."""
+    if task.name in _REGISTRY:
+        raise ValueError(f"task {task.name!r} is already registered")
+    _REGISTRY[task.name] = task
+    return task
+
+
+def get_task(name: str) -> Task:
+    """Look a task up by name; the error lists the known names."""
+    _load_builtin()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        known = ", ".join(sorted(_REGISTRY))
+        raise KeyError(f"unknown task {name!r}; known tasks: {known}") from None
+
+
+def all_tasks() -> list[Task]:
+    _load_builtin()
+    return [_REGISTRY[name] for name in sorted(_REGISTRY)]
+
+
+def _load_builtin() -> None:
+    # Imported lazily so that importing the registry costs nothing and makes no env.
+    from trainer.tasks import mountaincar, reacher  # noqa: F401

@@ -1,0 +1,110 @@
+"""Two-link reacher with two fixed targets.
+
+Basic task: reach either target (A or B). Target task: reach the midpoint between them.
+The targets sit at radius 0.17 and +-50 degrees, so each is 0.13 from the midpoint: the basic
+expert, parked on A or B, pays about 0.13 per step on the target task, far outside seed noise.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.mujoco import MujocoEnv
+
+from trainer.tasks.base import PPOSettings, Task, register
+
+XML = Path(__file__).parent / "assets" / "reacher_two_targets.xml"
+HORIZON = 50
+_ANGLE = np.deg2rad(50.0)
+TARGET_A = np.array([0.17 * np.cos(_ANGLE), 0.17 * np.sin(_ANGLE)])
+TARGET_B = np.array([0.17 * np.cos(_ANGLE), -0.17 * np.sin(_ANGLE)])
+MIDPOINT = (TARGET_A + TARGET_B) / 2.0
+CONTROL_WEIGHT = 0.1
+
+
+class ReacherTwoTargetsEnv(MujocoEnv):
+    """``obs = (cos q, sin q, qdot, fingertip xy)`` (8,); action: two torques in [-1, 1]."""
+
+    metadata = {"render_modes": ["rgb_array", "depth_array", "rgbd_tuple"], "render_fps": 50}  # noqa: RUF012
+
+    def __init__(self, **kwargs) -> None:
+        obs_space = gym.spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+        super().__init__(
+            str(XML),
+            2,
+            observation_space=obs_space,
+            default_camera_config={"trackbodyid": 0, "distance": 0.9, "elevation": -90.0},
+            **kwargs,
+        )
+
+    def step(self, action):
+        self.do_simulation(action, self.frame_skip)
+        return self._get_obs(), 0.0, False, False, {}
+
+    def reset_model(self):
+        qpos = self.init_qpos + self.np_random.uniform(-0.1, 0.1, size=self.model.nq)
+        qvel = self.init_qvel + self.np_random.uniform(-0.005, 0.005, size=self.model.nv)
+        self.set_state(qpos, qvel)
+        return self._get_obs()
+
+    def _get_obs(self) -> np.ndarray:
+        theta = self.data.qpos[:2]
+        tip = self.get_body_com("fingertip")[:2]
+        return np.concatenate([np.cos(theta), np.sin(theta), self.data.qvel[:2], tip])
+
+
+def make_env() -> gym.Env:
+    return gym.wrappers.TimeLimit(ReacherTwoTargetsEnv(), max_episode_steps=HORIZON)
+
+
+def _distance(obs: np.ndarray, point: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(obs[:, 6:8] - point, axis=1)
+
+
+def _control(actions: np.ndarray) -> np.ndarray:
+    return CONTROL_WEIGHT * np.square(actions).sum(axis=1)
+
+
+def basic_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_b = min(|tip - A|, |tip - B|) + 0.1 |a|^2``."""
+    return np.minimum(_distance(obs, TARGET_A), _distance(obs, TARGET_B)) + _control(actions)
+
+
+def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_tar = |tip - (A + B) / 2| + 0.1 |a|^2``."""
+    return _distance(obs, MIDPOINT) + _control(actions)
+
+
+def _mode_a(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    return _distance(obs, TARGET_A) + _control(actions)
+
+
+def _mode_b(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    return _distance(obs, TARGET_B) + _control(actions)
+
+
+def make_renderer(settings):
+    """Clip renderer: top-down view of the whole arena."""
+    import mujoco
+
+    from trainer.render import MujocoRenderer
+
+    return MujocoRenderer(mujoco.MjModel.from_xml_path(str(XML)), settings, track_body=None)
+
+
+TASK = register(
+    Task(
+        name="reacher-two-targets",
+        description="Two-link arm, targets A and B. Basic: reach either. Target: the midpoint.",
+        make_env=make_env,
+        horizon=HORIZON,
+        basic_cost=basic_cost,
+        target_cost=target_cost,
+        mode_costs=(_mode_a, _mode_b),
+        renderer="trainer.tasks.reacher:make_renderer",
+        emulator_temperature=1.0,
+        expert_ppo=PPOSettings(total_timesteps=300_000),
+    )
+)

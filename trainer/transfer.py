@@ -1,0 +1,242 @@
+"""Algorithm 1 of Jing et al. (2019), one phase per function, each returning its stats.
+
+Episode ``i``:
+  1. ``train_policy``: N rounds of (sample from pi, update D on B_{i-1} vs samples, update pi).
+  2. ``sample_candidates``: K trajectories of pi, noise included -> B~_i.
+  3. a ``Labeler`` gives verdicts (people through the store, or the emulator).
+  4. ``select``: B_i = accepted + beta * |rejected| rejected ones put back at random.
+  5. stop when |rejected| / K < epsilon or i = M.
+The orchestration with the store (states, checkpoints, resume) lives in ``trainer.worker``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+from trainer.emulator import max_rejections
+from trainer.irl import CostNet, IRLSettings, PairBatch, make_optimizer
+from trainer.policy import LearnedReward, PolicySettings, fix_std, make_ppo, pretrain_bc
+from trainer.rollout import rollout, sb3_actor
+from trainer.tasks import Task
+from trainer.types import Trajectory, Verdict
+
+
+def pairs(trajectories: list[Trajectory]) -> PairBatch:
+    """All ``(s_t, a_t)`` of a set of trajectories."""
+    return PairBatch(
+        np.concatenate([t.obs[:-1] for t in trajectories]).astype(np.float32),
+        np.concatenate([t.actions for t in trajectories]).astype(np.float32),
+    )
+
+
+@dataclass
+class Learner:
+    """What carries over from one episode to the next: policy, cost net, their optimizers."""
+
+    model: PPO
+    cost: CostNet
+    cost_optimizer: torch.optim.Optimizer
+    reward_rms: RunningMeanStd
+
+    @classmethod
+    def fresh(
+        cls,
+        task: Task,
+        demos: list[Trajectory],
+        *,
+        policy: PolicySettings,
+        irl: IRLSettings,
+        bc_epochs: int,
+        seed: int,
+        rng: np.random.Generator,
+    ) -> Learner:
+        """A new learner, the policy warm-started by behaviour cloning on ``B_0``."""
+        model = make_ppo(task, policy, seed=seed)
+        demo_pairs = pairs(demos)
+        if bc_epochs:
+            pretrain_bc(model, demo_pairs, epochs=bc_epochs, rng=rng)
+        cost = CostNet.for_data(demo_pairs.obs, demo_pairs.actions, irl.hidden)
+        return cls(model, cost, make_optimizer(cost, irl), RunningMeanStd(shape=()))
+
+    def save(self, directory: Path) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        self.model.save(directory / "policy.zip")
+        torch.save(
+            {
+                "cost": self.cost.state_dict(),
+                "cost_optimizer": self.cost_optimizer.state_dict(),
+                "reward_rms": [self.reward_rms.mean, self.reward_rms.var, self.reward_rms.count],
+                "obs_dim": int(self.cost.mean.shape[0]),
+            },
+            directory / "irl.pt",
+        )
+
+    @classmethod
+    def load(
+        cls, directory: Path, task: Task, *, policy: PolicySettings, irl: IRLSettings, seed: int
+    ) -> Learner:
+        env = make_vec_env(task.make_env, n_envs=policy.n_envs, seed=seed)
+        model = PPO.load(directory / "policy.zip", env=env, device="cpu")
+        fix_std(model, policy)
+        state = torch.load(directory / "irl.pt", weights_only=False)
+        width = state["obs_dim"]
+        act_dim = int(np.prod(env.action_space.shape))
+        cost = CostNet(
+            width - act_dim, act_dim, irl.hidden, mean=np.zeros(width), std=np.ones(width)
+        )
+        cost.load_state_dict(state["cost"])
+        optimizer = make_optimizer(cost, irl)
+        optimizer.load_state_dict(state["cost_optimizer"])
+        rms = RunningMeanStd(shape=())
+        rms.mean, rms.var, rms.count = state["reward_rms"]
+        return cls(model, cost, optimizer, rms)
+
+
+@dataclass(frozen=True)
+class TrainStats:
+    """Phase 1 of an episode."""
+
+    steps: int
+    rounds: int
+    discriminator_loss: float
+    discriminator_accuracy: float
+    accuracy_selected: float
+    accuracy_policy: float
+    learned_reward_mean: float
+    policy_std: float
+
+
+def train_policy(
+    learner: Learner,
+    selected: list[Trajectory],
+    *,
+    steps: int,
+    irl: IRLSettings,
+    rng: np.random.Generator,
+    progress=None,
+) -> TrainStats:
+    """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``."""
+    callback = LearnedReward(
+        learner.cost,
+        learner.cost_optimizer,
+        selected=pairs(selected),
+        settings=irl,
+        reward_rms=learner.reward_rms,
+        rng=rng,
+    )
+    callbacks = [callback] if progress is None else [callback, progress]
+    learner.model.learn(total_timesteps=steps, callback=callbacks, reset_num_timesteps=False)
+    last = callback.rounds[-max(1, len(callback.rounds) // 4) :]  # the last quarter of rounds
+    return TrainStats(
+        steps=steps,
+        rounds=len(callback.rounds),
+        discriminator_loss=float(np.mean([r.discriminator.loss for r in last])),
+        discriminator_accuracy=float(np.mean([r.discriminator.accuracy for r in last])),
+        accuracy_selected=float(np.mean([r.discriminator.accuracy_selected for r in last])),
+        accuracy_policy=float(np.mean([r.discriminator.accuracy_policy for r in last])),
+        learned_reward_mean=float(np.mean([r.reward_mean for r in last])),
+        policy_std=last[-1].policy_std,
+    )
+
+
+def sample_candidates(
+    task: Task, learner: Learner, k: int, rng: np.random.Generator
+) -> list[Trajectory]:
+    """``B~_i``: K samples of the stochastic policy, with the learned cost per step."""
+    trajs = rollout(task, sb3_actor(learner.model.policy, deterministic=False), k, rng)
+    return [
+        Trajectory(
+            obs=t.obs,
+            actions=t.actions,
+            qpos=t.qpos,
+            qvel=t.qvel,
+            basic_costs=t.basic_costs,
+            target_costs=t.target_costs,
+            learned_costs=learner.cost.numpy_cost(t.obs[:-1], t.actions),
+        )
+        for t in trajs
+    ]
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Indices into the candidate batch (step 4 of Algorithm 1)."""
+
+    accepted: tuple[int, ...]
+    rejected: tuple[int, ...]
+    skipped: tuple[int, ...]
+    put_back: tuple[int, ...]
+
+    @property
+    def members(self) -> tuple[int, ...]:
+        """``B_i``: accepted plus put back, in index order."""
+        return tuple(sorted(self.accepted + self.put_back))
+
+    def rejection_rate(self, k: int) -> float:
+        return len(self.rejected) / k
+
+
+def aggregate(verdicts: dict[int, Verdict]) -> Verdict | None:
+    """One candidate's verdict from its labelers': the majority, a tie rejects, none skips."""
+    if not verdicts:
+        return None
+    rejects = sum(v is Verdict.REJECT for v in verdicts.values())
+    return Verdict.REJECT if 2 * rejects >= len(verdicts) else Verdict.ACCEPT
+
+
+def select(verdicts: list[Verdict | None], *, beta: float, rng: np.random.Generator) -> Selection:
+    """Accepted ones plus ``round(beta * |rejected|)`` rejected ones drawn at random."""
+    accepted = tuple(i for i, v in enumerate(verdicts) if v is Verdict.ACCEPT)
+    rejected = tuple(i for i, v in enumerate(verdicts) if v is Verdict.REJECT)
+    skipped = tuple(i for i, v in enumerate(verdicts) if v is None)
+    limit = max_rejections(len(verdicts))
+    if len(rejected) > limit:
+        raise ValueError(
+            f"{len(rejected)} rejections in a batch of {len(verdicts)}; at most {limit}"
+        )
+    if not accepted and not rejected:
+        raise ValueError("no verdicts: the selected set would be empty")
+    n_back = round(beta * len(rejected))
+    put_back = tuple(sorted(int(i) for i in rng.choice(rejected, size=n_back, replace=False)))
+    return Selection(accepted, rejected, skipped, put_back)
+
+
+@dataclass(frozen=True)
+class EvalStats:
+    """True costs of the policy (evaluation only; the learner never sees them)."""
+
+    target_cost: float
+    target_cost_std: float
+    basic_cost: float
+    target_cost_stochastic: float
+    basic_cost_stochastic: float
+
+
+def evaluate(task: Task, learner: Learner, n: int, rng: np.random.Generator) -> EvalStats:
+    """Mean true costs of the deterministic and the stochastic policy over ``n`` rollouts."""
+    det = rollout(task, sb3_actor(learner.model.policy, deterministic=True), n, rng)
+    sto = rollout(task, sb3_actor(learner.model.policy, deterministic=False), n, rng)
+    tar = np.array([t.target_cost for t in det])
+    return EvalStats(
+        target_cost=float(tar.mean()),
+        target_cost_std=float(tar.std()),
+        basic_cost=float(np.mean([t.basic_cost for t in det])),
+        target_cost_stochastic=float(np.mean([t.target_cost for t in sto])),
+        basic_cost_stochastic=float(np.mean([t.basic_cost for t in sto])),
+    )
+
+
+def cost_correlation(candidates: list[Trajectory]) -> float:
+    """Pearson correlation of the learned ``C_theta`` with the true ``C_tar`` over a batch."""
+    learned = np.array([t.learned_costs.sum() for t in candidates])
+    true = np.array([t.target_cost for t in candidates])
+    if learned.std() < 1e-12 or true.std() < 1e-12:
+        return 0.0
+    return float(np.corrcoef(learned, true)[0, 1])

@@ -1,0 +1,348 @@
+"""The worker process: runs (or resumes) a transfer run, episode by episode, via the store.
+
+State lives in the store. Each episode goes training -> rendering -> awaiting_verdicts ->
+selected; a run resumes after its last *selected* episode from that episode's checkpoint.
+A batch of candidates is added in one transaction with the move to awaiting_verdicts, so it
+appears whole or not at all; an episode interrupted before ``selected`` is redone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from sqlalchemy.orm import Session, sessionmaker
+from stable_baselines3.common.callbacks import BaseCallback
+
+from trainer.config import TransferConfig
+from trainer.experts import load_demos, shipped_dir
+from trainer.labelers import Labeler
+from trainer.store import (
+    CandidateCreate,
+    EpisodeRecord,
+    RunRecord,
+    add_candidates,
+    create_episode,
+    delete_episode_candidates,
+    effective_verdicts,
+    get_episode,
+    get_run,
+    last_selected_episode,
+    record_selection,
+    selected_candidates,
+    set_episode_state,
+    set_run_state,
+)
+from trainer.tasks import Task, get_task
+from trainer.transfer import (
+    EvalStats,
+    Learner,
+    Selection,
+    TrainStats,
+    aggregate,
+    cost_correlation,
+    evaluate,
+    sample_candidates,
+    select,
+    train_policy,
+)
+from trainer.types import (
+    CandidateSource,
+    EpisodeState,
+    RunState,
+    SelectionReason,
+    Trajectory,
+)
+
+log = logging.getLogger(__name__)
+
+Progress = Callable[[str, int, int], None]
+"""``progress(phase, done, total)``: ``phase`` like ``"episode 3: training"``."""
+
+
+@dataclass(frozen=True)
+class EpisodeStats:
+    """Everything measured in one episode (stored as the episode's ``stats``)."""
+
+    episode: int
+    train: TrainStats
+    evaluation: EvalStats
+    candidates: int
+    accepted: int
+    rejected: int
+    skipped: int
+    put_back: int
+    rejection_rate: float
+    candidate_target_cost: float
+    cost_correlation: float
+    seconds_train: float
+    seconds_sample: float
+    seconds_render: float
+    seconds_label: float
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class _StepProgress(BaseCallback):
+    def __init__(self, progress: Progress, phase: str, total: int) -> None:
+        super().__init__()
+        self.progress, self.phase, self.total, self.start = progress, phase, total, 0
+
+    def _on_training_start(self) -> None:
+        self.start = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.n_calls % 16 == 0:
+            self.progress(self.phase, self.num_timesteps - self.start, self.total)
+        return True
+
+
+def _seed_episode(seed: int, episode: int) -> np.random.Generator:
+    # Same seed, same run, also across a resume: every episode draws from its own stream.
+    torch.manual_seed(seed * 1009 + episode)
+    return np.random.default_rng([seed, episode])
+
+
+class TransferWorker:
+    """Runs one transfer run against the store."""
+
+    def __init__(
+        self,
+        factory: sessionmaker[Session],
+        run_id: int,
+        labeler: Labeler,
+        *,
+        data_dir: Path,
+        progress: Progress | None = None,
+    ) -> None:
+        self.factory = factory
+        self.run_id = run_id
+        self.labeler = labeler
+        self.data_dir = data_dir
+        self.progress = progress or (lambda phase, done, total: None)
+        with factory.begin() as session:
+            run = get_run(session, run_id)
+        if run is None:
+            raise LookupError(f"no run {run_id}")
+        self.run: RunRecord = run
+        self.config = TransferConfig.from_dict(run.config)
+        self.task: Task = get_task(self.config.task)
+        self.artifacts = data_dir / run.artifacts_dir
+
+    def run_all(self) -> list[EpisodeStats]:
+        """Run from the last selected episode to the stop rule; returns the new episodes' stats."""
+        budget = self.config.budget_settings
+        with self.factory.begin() as session:
+            set_run_state(session, self.run_id, RunState.RUNNING)
+        last = self._ensure_demos()
+        if last.index == 0:
+            rng = _seed_episode(self.config.seed, 0)
+            learner = Learner.fresh(
+                self.task,
+                [t for t, _ in self._selected(last)],
+                policy=self.config.policy,
+                irl=self.config.irl,
+                bc_epochs=budget.bc_epochs,
+                seed=self.config.seed,
+                rng=rng,
+            )
+        else:
+            log.info("run %d: resuming after episode %d", self.run_id, last.index)
+            learner = Learner.load(
+                self.data_dir / last.checkpoint_path,
+                self.task,
+                policy=self.config.policy,
+                irl=self.config.irl,
+                seed=self.config.seed + last.index,
+            )
+        done: list[EpisodeStats] = []
+        finished = last.index > 0 and last.stats["rejection_rate"] < self.config.epsilon
+        index = last.index + 1
+        while not finished and index <= budget.max_episodes:
+            stats = self.run_episode(index, learner)
+            done.append(stats)
+            finished = stats.rejection_rate < self.config.epsilon
+            index += 1
+        with self.factory.begin() as session:
+            set_run_state(session, self.run_id, RunState.DONE)
+        return done
+
+    def run_episode(self, index: int, learner: Learner) -> EpisodeStats:
+        """One episode of Algorithm 1, every step recorded in the store."""
+        budget = self.config.budget_settings
+        rng = _seed_episode(self.config.seed, index)
+        episode = self._begin_episode(index)
+        previous = self._selected_of(index - 1)
+        steps = budget.first_episode_steps if index == 1 else budget.episode_steps
+
+        t0 = time.perf_counter()
+        phase = f"episode {index}: training"
+        train = train_policy(
+            learner,
+            [t for t, _ in previous],
+            steps=steps,
+            irl=self.config.irl,
+            rng=rng,
+            progress=_StepProgress(self.progress, phase, steps),
+        )
+        t1 = time.perf_counter()
+        self.progress(f"episode {index}: sampling", 0, budget.candidates)
+        candidates = sample_candidates(self.task, learner, budget.candidates, rng)
+        episode_dir = self.artifacts / "episodes" / str(index)
+        creates = self._save_candidates(episode_dir, candidates)
+        t2 = time.perf_counter()
+        with self.factory.begin() as session:
+            set_episode_state(session, episode.id, EpisodeState.RENDERING)
+        if self.config.render:
+            self.progress(f"episode {index}: rendering", 0, len(candidates))
+            creates = self._render(episode_dir, candidates, creates)
+        t3 = time.perf_counter()
+        with self.factory.begin() as session:  # the batch appears whole or not at all
+            records = add_candidates(session, episode.id, creates)
+            set_episode_state(session, episode.id, EpisodeState.AWAITING_VERDICTS)
+        self.progress(f"episode {index}: awaiting verdicts", 0, len(records))
+        self.labeler.label(episode.id, list(zip(records, candidates, strict=True)))
+        t4 = time.perf_counter()
+        with self.factory.begin() as session:
+            given = effective_verdicts(session, episode.id)
+        selection = select(
+            [aggregate(given.get(r.id, {})) for r in records], beta=self.config.beta, rng=rng
+        )
+        evaluation = evaluate(self.task, learner, budget.eval_episodes, rng)
+        checkpoint = self.artifacts / "checkpoints" / str(index)
+        learner.save(checkpoint)
+        stats = EpisodeStats(
+            episode=index,
+            train=train,
+            evaluation=evaluation,
+            candidates=len(records),
+            accepted=len(selection.accepted),
+            rejected=len(selection.rejected),
+            skipped=len(selection.skipped),
+            put_back=len(selection.put_back),
+            rejection_rate=selection.rejection_rate(len(records)),
+            candidate_target_cost=float(np.mean([c.target_cost for c in candidates])),
+            cost_correlation=cost_correlation(candidates),
+            seconds_train=t1 - t0,
+            seconds_sample=t2 - t1,
+            seconds_render=t3 - t2,
+            seconds_label=t4 - t3,
+        )
+        with self.factory.begin() as session:
+            record_selection(session, episode.id, _members(records, selection))
+            set_episode_state(
+                session,
+                episode.id,
+                EpisodeState.SELECTED,
+                stats=stats.to_dict(),
+                checkpoint_path=str(checkpoint.relative_to(self.data_dir)),
+            )
+        log.info(
+            "episode %d: target cost %.3f, rejected %d/%d, D acc %.2f",
+            index,
+            evaluation.target_cost,
+            stats.rejected,
+            stats.candidates,
+            train.discriminator_accuracy,
+        )
+        return stats
+
+    def _ensure_demos(self) -> EpisodeRecord:
+        """Episode 0 holds ``B_0``, the shipped demonstrations, all selected."""
+        with self.factory.begin() as session:
+            last = last_selected_episode(session, self.run_id)
+            if last is not None:
+                return last
+            zero = get_episode(session, self.run_id, 0)
+            if zero is not None:  # interrupted while writing B_0: start it again
+                delete_episode_candidates(session, zero.id)
+            else:
+                zero = create_episode(session, self.run_id, 0, state=EpisodeState.TRAINING)
+        demos = load_demos(shipped_dir(self.task) / "demos.npz")
+        creates = self._save_candidates(
+            self.artifacts / "episodes" / "0", demos, source=CandidateSource.DEMO
+        )
+        with self.factory.begin() as session:
+            records = add_candidates(session, zero.id, creates)
+            record_selection(session, zero.id, [(r.id, SelectionReason.DEMO) for r in records])
+            return set_episode_state(
+                session,
+                zero.id,
+                EpisodeState.SELECTED,
+                stats={
+                    "demo_target_cost": float(np.mean([d.target_cost for d in demos])),
+                    "demo_basic_cost": float(np.mean([d.basic_cost for d in demos])),
+                },
+            )
+
+    def _begin_episode(self, index: int) -> EpisodeRecord:
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, index)
+            if episode is None:
+                return create_episode(session, self.run_id, index, state=EpisodeState.TRAINING)
+            # Interrupted before its selection: throw its batch away and do it again.
+            delete_episode_candidates(session, episode.id)
+            return set_episode_state(session, episode.id, EpisodeState.TRAINING)
+
+    def _selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, index)
+        return self._selected(episode)
+
+    def _selected(self, episode: EpisodeRecord) -> list[tuple[Trajectory, SelectionReason]]:
+        with self.factory.begin() as session:
+            members = selected_candidates(session, episode.id)
+        return [(Trajectory.load(str(self.artifacts / c.traj_path)), r) for c, r in members]
+
+    def _save_candidates(
+        self,
+        episode_dir: Path,
+        trajectories: list[Trajectory],
+        *,
+        source: CandidateSource = CandidateSource.GENERATED,
+    ) -> list[CandidateCreate]:
+        (episode_dir / "trajectories").mkdir(parents=True, exist_ok=True)
+        creates = []
+        for i, traj in enumerate(trajectories):
+            path = episode_dir / "trajectories" / f"{i:04d}.npz"
+            traj.save(str(path))
+            creates.append(
+                CandidateCreate(
+                    index=i,
+                    source=source,
+                    traj_path=str(path.relative_to(self.artifacts)),
+                    length=traj.length,
+                    true_basic_cost=traj.basic_cost,
+                    true_target_cost=traj.target_cost,
+                    learned_cost=(
+                        None if traj.learned_costs is None else float(traj.learned_costs.sum())
+                    ),
+                )
+            )
+        return creates
+
+    def _render(
+        self, episode_dir: Path, candidates: list[Trajectory], creates: list[CandidateCreate]
+    ) -> list[CandidateCreate]:
+        from trainer.clips import render_episode_clips
+
+        clips = render_episode_clips(self.task, episode_dir, creates, self.artifacts)
+        return [
+            dataclasses.replace(c, clip_path=clip, poster_path=poster)
+            for c, (clip, poster) in zip(creates, clips, strict=True)
+        ]
+
+
+def _members(records, selection: Selection) -> list[tuple[int, SelectionReason]]:
+    accepted = set(selection.accepted)
+    return [
+        (records[i].id, SelectionReason.ACCEPTED if i in accepted else SelectionReason.PUT_BACK)
+        for i in selection.members
+    ]
