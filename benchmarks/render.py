@@ -36,11 +36,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# As in render_batch's workers, so that every path here is measured on one core's terms.
+os.environ.setdefault("LP_NUM_THREADS", "0")
 
 # trainer.render chooses MUJOCO_GL; it must come before anything imports mujoco.
 from trainer.render import (
     GL_BACKEND,
     ClipJob,
+    MujocoRenderer,
     RenderSettings,
     presets,
     render_batch,
@@ -50,6 +53,7 @@ from trainer.render import (
 # isort: split
 import mujoco
 import numpy as np
+from gymnasium.error import DependencyNotInstalled
 
 logger = logging.getLogger("benchmarks.render")
 
@@ -60,14 +64,15 @@ FACTORIES = "trainer.render.presets"
 @dataclass(frozen=True)
 class Task:
     name: str
-    env_id: str | None  # gymnasium id for rollouts and the rgb_array baseline
     factory: str  # function name in trainer.render.presets
+    gym_id: str  # gymnasium id for the rgb_array baseline (and MuJoCo rollouts)
+    mujoco: bool = True
 
 
 TASKS = (
-    Task("HalfCheetah-v5", "HalfCheetah-v5", "half_cheetah"),
-    Task("Reacher-v5", "Reacher-v5", "reacher"),
-    Task("mountain car (curve)", None, "mountain_car"),
+    Task("HalfCheetah-v5", "half_cheetah", "HalfCheetah-v5"),
+    Task("Reacher-v5", "reacher", "Reacher-v5"),
+    Task("mountain car (curve)", "mountain_car", "MountainCarContinuous-v0", mujoco=False),
 )
 
 
@@ -122,12 +127,16 @@ def curve_qpos(steps: int) -> np.ndarray:
 
 
 def bare_mujoco(
-    winnow_renderer: presets.MujocoRenderer,
+    winnow_renderer: MujocoRenderer,
     qpos: np.ndarray,
     *,
     shadows_and_reflections: bool = False,
-) -> Callable[[], int]:
-    """A bare ``mujoco.Renderer`` loop on the same model, flags and camera as Winnow's."""
+) -> tuple[Callable[[], int], Callable[[], None]]:
+    """A bare ``mujoco.Renderer`` loop on the same model, flags and camera as Winnow's.
+
+    Returns:
+        The loop (returns frames rendered) and the renderer's ``close``.
+    """
     model = winnow_renderer.model
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, height=SETTINGS.height, width=SETTINGS.width)
@@ -146,20 +155,27 @@ def bare_mujoco(
             renderer.render()
         return len(qpos)
 
-    return run
+    return run, renderer.close
 
 
-def gym_default(env_id: str, qpos: np.ndarray) -> tuple[Callable[[], int], Callable[[], None]]:
+def gym_default(task: Task, qpos: np.ndarray) -> tuple[Callable[[], int], Callable[[], None]]:
+    """gymnasium's own ``rgb_array`` rendering of the same states."""
     import gymnasium as gym
 
-    env = gym.make(env_id, render_mode="rgb_array", width=SETTINGS.width, height=SETTINGS.height)
+    if task.mujoco:
+        size = {"width": SETTINGS.width, "height": SETTINGS.height}
+        env = gym.make(task.gym_id, render_mode="rgb_array", **size)
+    else:
+        env = gym.make(task.gym_id, render_mode="rgb_array")  # pygame, fixed 600x400
     env.reset(seed=0)
     base = env.unwrapped
-    qvel = np.zeros(base.model.nv)
 
     def run() -> int:
         for row in qpos:
-            base.set_state(row, qvel)
+            if task.mujoco:
+                base.set_state(row, np.zeros(base.model.nv))
+            else:
+                base.state = np.array([row[0], 0.0])
             env.render()
         return len(qpos)
 
@@ -168,12 +184,13 @@ def gym_default(env_id: str, qpos: np.ndarray) -> tuple[Callable[[], int], Calla
 
 def measure_task(task: Task, frames: int, gym_frames: int, repeats: int, out: Path) -> dict:
     factory = getattr(presets, task.factory)
-    qpos = rollout_qpos(task.env_id, frames - 1, seed=1) if task.env_id else curve_qpos(frames - 1)
+    qpos = rollout_qpos(task.gym_id, frames - 1, seed=1) if task.mujoco else curve_qpos(frames - 1)
     dt = 1.0 / SETTINGS.fps  # one frame per qpos row: no resampling
     renderer = factory(SETTINGS)
     sum(1 for _ in renderer.frames(qpos[:10]))  # warm-up
-    if task.env_id:
-        bare = bare_mujoco(renderer, qpos)
+    close_bare: Callable[[], None] = lambda: None  # noqa: E731
+    if task.mujoco:
+        bare, close_bare = bare_mujoco(renderer, qpos)
     else:
 
         def bare() -> int:
@@ -198,10 +215,14 @@ def measure_task(task: Task, frames: int, gym_frames: int, repeats: int, out: Pa
     for _ in range(repeats):  # interleaved, so drifts in machine load hit both alike
         bares.append(timed(bare))
         winnows.append(timed(winnow))
+    close_bare()
     gyms: list[Timing] = []
-    if task.env_id:
-        run_gym, close_gym = gym_default(task.env_id, qpos[:gym_frames])
+    try:
+        run_gym, close_gym = gym_default(task, qpos[:gym_frames])
         run_gym()
+    except DependencyNotInstalled as error:  # e.g. no pygame for the classic-control envs
+        logger.warning("no gymnasium baseline for %s: %s", task.name, error)
+    else:
         gyms = [timed(run_gym) for _ in range(max(1, repeats - 1))]
         close_gym()
     if hasattr(renderer, "close"):
@@ -254,11 +275,14 @@ def probe_gl(frames: int) -> None:
     qpos = rollout_qpos("HalfCheetah-v5", frames - 1, seed=1)
     result: dict[str, float | str] = {"gl": GL_BACKEND}
     for label, on in (("flags_off", False), ("flags_on", True)):
-        run = bare_mujoco(renderer, qpos, shadows_and_reflections=on)
+        rows = qpos[: len(qpos) // 4] if on else qpos  # with the flags on it is ~10x slower
+        run, close = bare_mujoco(renderer, rows, shadows_and_reflections=on)
         run()
         result[label] = timed(run).fps_per_core
+        close()
     from OpenGL import GL
 
+    sum(1 for _ in renderer.frames(qpos[:1]))  # its context is current now
     result["gl_renderer"] = GL.glGetString(GL.GL_RENDERER).decode()
     renderer.close()
     print(json.dumps(result))
@@ -320,8 +344,10 @@ def main() -> None:
     backends = gl_backends(args.frames)
 
     print(
-        f"MUJOCO_GL={GL_BACKEND}; {machine()}; {SETTINGS.width}x{SETTINGS.height}, "
-        f"crf {SETTINGS.crf}, preset {SETTINGS.preset}, {args.frames}-frame clips\n"
+        f"{time.strftime('%Y-%m-%d')}; {machine()}; MUJOCO_GL={GL_BACKEND}, "
+        f"LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}; {SETTINGS.width}x{SETTINGS.height}, "
+        f"crf {SETTINGS.crf}, preset {SETTINGS.preset}, x264 {SETTINGS.x264_params}; "
+        f"{args.frames}-frame clips, median of {args.repeats}\n"
     )
     print(
         "| task | Winnow / bare | Winnow / gym default | Winnow fps/core | bare fps/core "
@@ -335,6 +361,12 @@ def main() -> None:
             f"| {fmt(r['winnow_wall'] / r['bare_wall'], 2)} | {fmt(r['winnow_wall'])} "
             f"| {r['bytes']:,} ({r['clip_frames']} frames) |"
         )
+    print(
+        "\nbare: mujoco.Renderer with Winnow's scene flags and camera, no encoding (curve task: "
+        "CurveRenderer.frames alone). gym default: render_mode='rgb_array' at the same size "
+        "(mountain car: pygame at 600x400, n/a without pygame). Per core = frames / (CPU s of "
+        "this process + its ffmpeg); wall = one process."
+    )
     print(
         f"\nBatch: {batch['clips']} HalfCheetah candidates x {batch['frames']} frames on "
         f"{batch['processes']} processes: {batch['wall_s']:.1f} s wall (target <= 30 s), "

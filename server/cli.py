@@ -76,11 +76,19 @@ def cmd_demos(args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else None
     if out is not None:
         _writable_dir(out)
-    report = make_shipped(task, seed=args.seed, n_demos=args.n_demos, out=out, progress=True)
+    report = make_shipped(
+        task,
+        seed=args.seed,
+        n_demos=args.n_demos,
+        out=out,
+        progress=True,
+        reuse_experts=args.reuse_experts,
+    )
     print(
-        f"{task.name}: {report.n_demos} demos, basic cost {report.demo_basic_cost:.2f}, "
-        f"target cost {report.demo_target_cost:.2f}; oracle target cost "
-        f"{report.oracle_target_cost:.2f}"
+        f"{task.name}: {report.n_demos} demos (modes {sorted(set(report.demo_modes))}), "
+        f"demo basic cost {report.demo_basic_cost:.2f}; target cost: basic expert "
+        f"{report.basic_target_cost:.2f} +- {report.basic_target_cost_std:.2f}, oracle "
+        f"{report.oracle_target_cost:.2f} +- {report.oracle_target_cost_std:.2f}"
     )
 
 
@@ -150,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--seed", type=int, default=0, help=cfg["seed"])
     demos.add_argument("--n-demos", type=int, default=50, help="demonstrations to record")
     demos.add_argument("--out", help="output folder (default: the task's shipped folder)")
+    demos.add_argument(
+        "--reuse-experts", action="store_true", help="keep the trained experts, re-record demos"
+    )
     demos.set_defaults(func=cmd_demos)
 
     train = sub.add_parser("train", help="run transfer headless, verdicts from the emulator")

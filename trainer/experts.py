@@ -18,7 +18,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from trainer.rollout import rollout, sb3_actor
+from trainer.policy import PolicySettings
+from trainer.rollout import ActFn, rollout, sb3_actor
 from trainer.tasks import CostFn, CostReward, Task
 from trainer.types import Trajectory
 
@@ -98,11 +99,28 @@ def train_ppo(
 
 
 def record_demos(
-    task: Task, experts: list[PPO], n: int, rng: np.random.Generator
+    task: Task, experts: list[PPO], n: int, rng: np.random.Generator, *, noise_std: float
 ) -> list[Trajectory]:
-    """``n`` demonstrations, the experts taking turns so every mode is in ``B_0``."""
-    acts = [sb3_actor(experts[i % len(experts)].policy, deterministic=True) for i in range(n)]
+    """``n`` demonstrations, the experts taking turns so every mode is in ``B_0``.
+
+    Actions are the expert's mean plus Gaussian noise of ``noise_std``, the learner's own
+    noise level: every later selected set consists of noisy policy samples, and a
+    discriminator that includes ``pi(a | s)`` cannot compare noiseless demonstrations with
+    noisy samples without learning the noise instead of the task.
+    """
+    means = [sb3_actor(e.policy, deterministic=True) for e in experts]
+    acts = [noisy(means[i % len(means)], noise_std, rng) for i in range(n)]
     return rollout(task, acts, n, rng)
+
+
+def noisy(act: ActFn, std: float, rng: np.random.Generator) -> ActFn:
+    """``act`` plus Gaussian action noise of standard deviation ``std``."""
+
+    def sample(obs: np.ndarray) -> np.ndarray:
+        mean = act(obs)
+        return mean + std * rng.standard_normal(mean.shape)
+
+    return sample
 
 
 def save_demos(path: Path, demos: list[Trajectory]) -> None:
@@ -132,49 +150,83 @@ def load_demos(path: Path) -> list[Trajectory]:
 
 @dataclass(frozen=True)
 class ExpertReport:
-    """What ``winnow demos`` made, for the plots and the README."""
+    """What ``winnow demos`` made, for the plots and the README (costs: means over rollouts)."""
 
     task: str
     seed: int
     n_demos: int
+    noise_std: float
     mode_curves: list[list[CurvePoint]]
     oracle_curve: list[CurvePoint]
     demo_basic_cost: float
     demo_target_cost: float
     demo_modes: list[int]
+    basic_target_cost: float
+    """The basic expert (deterministic mode experts taking turns) on the target task."""
+    basic_target_cost_std: float
     oracle_target_cost: float
-    oracle_basic_cost: float
+    """The oracle (deterministic) on the target task."""
+    oracle_target_cost_std: float
+    oracle_target_cost_noisy: float
+    """The oracle with the learner's action noise (the demos' target cost is the same for
+    the basic expert)."""
 
 
 def make_shipped(
-    task: Task, *, seed: int, n_demos: int, out: Path | None = None, progress: bool = False
+    task: Task,
+    *,
+    seed: int,
+    n_demos: int,
+    out: Path | None = None,
+    progress: bool = False,
+    reuse_experts: bool = False,
+    eval_episodes: int = 100,
 ) -> ExpertReport:
     """Train the mode experts and the oracle, record demos, write them under ``out``."""
     out = out or shipped_dir(task)
     out.mkdir(parents=True, exist_ok=True)
+    old = json.loads((out / "experts.json").read_text()) if reuse_experts else None
     experts, curves = [], []
     for mode, cost in enumerate(task.mode_costs):
-        model, curve = train_ppo(task, cost, seed=seed + mode, progress=progress)
-        model.save(out / f"expert_{mode}.zip")
+        if old is not None:
+            model, curve = (
+                PPO.load(out / f"expert_{mode}.zip", device="cpu"),
+                old["mode_curves"][mode],
+            )
+        else:
+            model, curve = train_ppo(task, cost, seed=seed + mode, progress=progress)
+            model.save(out / f"expert_{mode}.zip")
         experts.append(model)
         curves.append(curve)
-    oracle, oracle_curve = train_ppo(task, task.target_cost, seed=seed + 100, progress=progress)
-    oracle.save(out / "oracle.zip")
+    if old is not None:
+        oracle, oracle_curve = PPO.load(out / "oracle.zip", device="cpu"), old["oracle_curve"]
+    else:
+        oracle, oracle_curve = train_ppo(task, task.target_cost, seed=seed + 100, progress=progress)
+        oracle.save(out / "oracle.zip")
+    noise = float(np.exp(PolicySettings().log_std_init))
     rng = np.random.default_rng(seed)
-    demos = record_demos(task, experts, n_demos, rng)
+    demos = record_demos(task, experts, n_demos, rng, noise_std=noise)
     save_demos(out / "demos.npz", demos)
-    oracle_trajs = rollout(task, sb3_actor(oracle.policy, deterministic=True), 50, rng)
+    means = [sb3_actor(e.policy, deterministic=True) for e in experts]
+    basic = rollout(task, [means[i % len(means)] for i in range(eval_episodes)], eval_episodes, rng)
+    oracle_mean = sb3_actor(oracle.policy, deterministic=True)
+    oracle_det = rollout(task, oracle_mean, eval_episodes, rng)
+    oracle_noisy = rollout(task, noisy(oracle_mean, noise, rng), eval_episodes, rng)
     report = ExpertReport(
         task=task.name,
         seed=seed,
         n_demos=n_demos,
+        noise_std=noise,
         mode_curves=curves,
         oracle_curve=oracle_curve,
         demo_basic_cost=float(np.mean([d.basic_cost for d in demos])),
         demo_target_cost=float(np.mean([d.target_cost for d in demos])),
         demo_modes=[i % len(experts) for i in range(n_demos)],
-        oracle_target_cost=float(np.mean([t.target_cost for t in oracle_trajs])),
-        oracle_basic_cost=float(np.mean([t.basic_cost for t in oracle_trajs])),
+        basic_target_cost=float(np.mean([t.target_cost for t in basic])),
+        basic_target_cost_std=float(np.std([t.target_cost for t in basic])),
+        oracle_target_cost=float(np.mean([t.target_cost for t in oracle_det])),
+        oracle_target_cost_std=float(np.std([t.target_cost for t in oracle_det])),
+        oracle_target_cost_noisy=float(np.mean([t.target_cost for t in oracle_noisy])),
     )
     (out / "experts.json").write_text(json.dumps(asdict(report), indent=1))
     return report

@@ -54,8 +54,8 @@ class PolicySettings:
     std grows without bound under the -log pi bonus and the candidates turn to noise."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden widths of the policy and value networks."""
-    bc_epochs: int = 200
-    """Behaviour-cloning epochs on B_0 before the first episode (0: no warm start)."""
+    bc_epochs_per_episode: int = 100
+    """Behaviour-cloning epochs on B_{i-1} at the start of every episode after the first."""
 
 
 def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
@@ -134,10 +134,10 @@ class LearnedReward(BaseCallback):
     def _on_rollout_end(self) -> None:
         buf = self.model.rollout_buffer
         n_steps, n_envs = buf.rewards.shape
-        obs = buf.observations.reshape(n_steps * n_envs, -1)
+        obs = buf.observations.reshape(n_steps * n_envs, -1).astype(np.float32)
         low, high = self.model.action_space.low, self.model.action_space.high
-        actions = np.clip(buf.actions.reshape(n_steps * n_envs, -1), low, high)
-        self.replay.append(PairBatch(obs.astype(np.float32), actions.astype(np.float32)))
+        actions = np.clip(buf.actions.reshape(n_steps * n_envs, -1), low, high).astype(np.float32)
+        self.replay.append(PairBatch(obs, actions))
         policy_pairs = PairBatch(
             np.concatenate([b.obs for b in self.replay]),
             np.concatenate([b.actions for b in self.replay]),
@@ -153,7 +153,7 @@ class LearnedReward(BaseCallback):
             updates=self.settings.updates_first_round if not self.rounds else None,
         )
         with torch.no_grad():
-            cost = self.cost(torch.as_tensor(obs), torch.as_tensor(actions, dtype=torch.float32))
+            cost = self.cost(torch.as_tensor(obs), torch.as_tensor(actions))
             log_pi = torch.as_tensor(buf.log_probs.reshape(-1))
             # Reward log D - log(1 - D) = -c_theta - log pi: the learned cost plus an
             # entropy bonus (the log pi of the action as sampled, before clipping).

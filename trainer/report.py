@@ -31,7 +31,7 @@ def shipped_references(task: Task) -> References | None:
     if not path.exists():
         return None
     data = json.loads(path.read_text())
-    return References(basic_expert=data["demo_target_cost"], oracle=data["oracle_target_cost"])
+    return References(basic_expert=data["basic_target_cost"], oracle=data["oracle_target_cost"])
 
 
 def episode_table(episodes: list[dict], references: References | None) -> str:

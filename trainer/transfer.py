@@ -120,13 +120,20 @@ def train_policy(
     steps: int,
     irl: IRLSettings,
     rng: np.random.Generator,
+    bc_epochs: int = 0,
     progress=None,
 ) -> TrainStats:
-    """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``."""
+    """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``.
+
+    With ``bc_epochs``, the policy mean is first fitted to ``B_{i-1}`` by behaviour cloning.
+    """
+    selected_pairs = pairs(selected)
+    if bc_epochs:
+        pretrain_bc(learner.model, selected_pairs, epochs=bc_epochs, rng=rng)
     callback = LearnedReward(
         learner.cost,
         learner.cost_optimizer,
-        selected=pairs(selected),
+        selected=selected_pairs,
         settings=irl,
         reward_rms=learner.reward_rms,
         rng=rng,

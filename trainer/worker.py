@@ -190,6 +190,7 @@ class TransferWorker:
             steps=steps,
             irl=self.config.irl,
             rng=rng,
+            bc_epochs=0 if index == 1 else self.config.policy.bc_epochs_per_episode,
             progress=_StepProgress(self.progress, phase, steps),
         )
         t1 = time.perf_counter()

@@ -23,9 +23,9 @@ from trainer.worker import TransferWorker
 TASK = "mountaincar-two-peaks"
 
 
-def _config(**kw) -> TransferConfig:
+def _config(task: str = TASK, **kw) -> TransferConfig:
     return TransferConfig(
-        task=TASK, budget="smoke", render=False, emulator=EmulatorSettings(temperature=10.0), **kw
+        task=task, budget="smoke", render=False, emulator=EmulatorSettings(temperature=10.0), **kw
     )
 
 
@@ -35,8 +35,9 @@ def _labeler(factory, seed=0):
     )
 
 
-def test_smoke_run_fills_the_store(factory, data_dir):
-    run = resume_or_create(factory, _config(), data_dir)
+@pytest.mark.parametrize("task", [TASK, "reacher-two-targets"])
+def test_smoke_run_fills_the_store(factory, data_dir, task):
+    run = resume_or_create(factory, _config(task), data_dir)
     stats = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
     assert [s.episode for s in stats] == [1, 2]
     with factory.begin() as session:

@@ -116,8 +116,9 @@ def _close_renderers() -> None:
 
 
 def _init_worker() -> None:
-    # One llvmpipe rasterizer thread per worker: the pool already has a worker per core.
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    # llvmpipe (Mesa's CPU rasterizer) rasterizes in the calling thread, no helper threads:
+    # the pool already has a worker per core, and helper threads only add hand-offs.
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     Finalize(None, _close_renderers, exitpriority=10)
 
 

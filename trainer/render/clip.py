@@ -7,7 +7,7 @@ import itertools
 import logging
 import os
 import uuid
-from collections.abc import Iterable, Sized
+from collections.abc import Generator, Iterable, Sized
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +18,11 @@ import numpy as np
 from trainer.render.base import Renderer, RenderSettings, clip_indices
 
 logger = logging.getLogger(__name__)
+
+# Frames go to ffmpeg in bursts of this many: one frame per write wakes ffmpeg's threads
+# for every frame, which costs about a quarter of its CPU time at 240x240 (see
+# benchmarks/RESULTS.md). 16 frames of 240x240 are 2.8 MB.
+_FRAMES_PER_WRITE = 16
 
 
 @dataclass(frozen=True)
@@ -44,6 +49,54 @@ def _temp_path(path: Path) -> Path:
 def _check_frame(frame: np.ndarray, shape: tuple[int, ...]) -> None:
     if frame.shape != shape or frame.dtype != np.uint8:
         raise ValueError(f"frames must be uint8 {shape}, got {frame.dtype} {frame.shape}")
+
+
+class _PosterPicker:
+    """Keeps frame ``index``, or with no index the middle frame of a stream of unknown length."""
+
+    def __init__(self, index: int | None) -> None:
+        self._index = index
+        self._kept: np.ndarray | None = None
+        # Without an index: frames count//2 .. count-1, so the middle one is first at the end.
+        self._pending: collections.deque[np.ndarray] = collections.deque()
+
+    def offer(self, position: int, frame: np.ndarray) -> None:
+        if self._index is None:
+            self._pending.append(frame.copy())
+            while len(self._pending) > position + 1 - (position + 1) // 2:
+                self._pending.popleft()
+        elif position == self._index or self._kept is None:
+            self._kept = frame.copy()
+
+    @property
+    def poster(self) -> np.ndarray:
+        return self._pending[0] if self._index is None else self._kept
+
+
+def _open_encoder(
+    path: Path, *, width: int, height: int, fps: int, crf: int, preset: str, x264_params: str
+) -> Generator[None, np.ndarray | None, None]:
+    """A primed imageio-ffmpeg writer: ``send`` it frames, then ``close`` it."""
+    # One encoder thread: pools run a worker per core. fast_bilinear: the cheapest chroma
+    # subsampling for RGB -> yuv420p, about 0.1 ms a frame less than the default.
+    params = ["-crf", str(crf), "-preset", preset, "-threads", "1"]
+    params += ["-sws_flags", "fast_bilinear", "-movflags", "+faststart"]
+    if x264_params:
+        params += ["-x264-params", x264_params]
+    writer = imageio_ffmpeg.write_frames(
+        str(path),
+        (width, height),
+        fps=fps,
+        codec="libx264",
+        pix_fmt_in="rgb24",
+        pix_fmt_out="yuv420p",
+        quality=None,
+        macro_block_size=2,
+        ffmpeg_log_level="error",
+        output_params=params,
+    )
+    writer.send(None)
+    return writer
 
 
 def write_clip(
@@ -81,6 +134,7 @@ def write_clip(
     tmp_mp4, tmp_poster = _temp_path(mp4_path), _temp_path(poster_path)
     if poster_index is None and isinstance(frames, Sized):
         poster_index = len(frames) // 2
+    picker = _PosterPicker(poster_index)
     iterator = iter(frames)
     writer = None
     try:
@@ -90,46 +144,33 @@ def write_clip(
         shape = first.shape
         _check_frame(first, (shape[0], shape[1], 3))
         height, width = shape[:2]
-        params = ["-crf", str(crf), "-preset", preset, "-threads", "1"]
-        params += ["-movflags", "+faststart"]
-        if x264_params:
-            params += ["-x264-params", x264_params]
-        writer = imageio_ffmpeg.write_frames(
-            str(tmp_mp4),
-            (width, height),
+        writer = _open_encoder(
+            tmp_mp4,
+            width=width,
+            height=height,
             fps=fps,
-            codec="libx264",
-            pix_fmt_in="rgb24",
-            pix_fmt_out="yuv420p",
-            quality=None,
-            macro_block_size=2,
-            ffmpeg_log_level="error",
-            output_params=params,
+            crf=crf,
+            preset=preset,
+            x264_params=x264_params,
         )
-        writer.send(None)
-        poster: np.ndarray | None = None
-        # With no poster index known, keep frames count//2 .. count-1: the middle at the end.
-        pending: collections.deque[np.ndarray] = collections.deque()
+        # Copied in, so a renderer may reuse its frame buffer; rawvideo frames just concatenate.
+        burst = np.empty((_FRAMES_PER_WRITE, *shape), np.uint8)
         count = 0
         for frame in itertools.chain([first], iterator):
             _check_frame(frame, shape)
-            writer.send(np.ascontiguousarray(frame))
-            if poster_index is None:
-                pending.append(frame.copy())
-                while len(pending) > count + 1 - (count + 1) // 2:
-                    pending.popleft()
-            elif count == poster_index or poster is None:
-                poster = frame.copy()
+            burst[count % _FRAMES_PER_WRITE] = frame
+            if count % _FRAMES_PER_WRITE == _FRAMES_PER_WRITE - 1:
+                writer.send(burst)  # returns once ffmpeg has it all: burst is free again
+            picker.offer(count, frame)
             count += 1
+        if count % _FRAMES_PER_WRITE:
+            writer.send(burst[: count % _FRAMES_PER_WRITE])
         writer.close()
         writer = None
-        if poster_index is None:
-            poster = pending[0]
         if not tmp_mp4.exists() or tmp_mp4.stat().st_size == 0:
             raise RuntimeError(f"ffmpeg wrote no output for {mp4_path}")
-        assert poster is not None
         extra = {"quality": 90} if poster_path.suffix.lower() in (".jpg", ".jpeg") else {}
-        iio.imwrite(tmp_poster, poster, **extra)
+        iio.imwrite(tmp_poster, picker.poster, **extra)
         size = tmp_mp4.stat().st_size
         os.replace(tmp_poster, poster_path)
         os.replace(tmp_mp4, mp4_path)

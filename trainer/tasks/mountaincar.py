@@ -100,7 +100,7 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=(_left_mode, _right_mode),
         renderer="trainer.tasks.mountaincar:make_renderer",
-        emulator_temperature=10.0,
+        emulator_temperature=50.0,
         expert_ppo=PPOSettings(total_timesteps=150_000, log_std_init=0.0, n_steps=256),
     )
 )

@@ -1,0 +1,55 @@
+"""`winnow` command-line errors are one line that says what to fix, never a traceback."""
+
+from __future__ import annotations
+
+import pytest
+
+from server.cli import main
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_unknown_task_lists_the_known_ones(capsys):
+    code, _, err = _run(capsys, "train", "--task", "no-such-task", "--emulator")
+    assert code == 2
+    assert err.count("\n") == 1
+    assert "unknown task 'no-such-task'" in err and "reacher-two-targets" in err
+
+
+def test_bad_budget_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--budget", "huge", "--emulator"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'huge'" in capsys.readouterr().err
+
+
+def test_unwritable_data_dir(capsys, tmp_path):
+    # A path below a regular file can never be created, for root too.
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, _, err = _run(capsys, "train", "--emulator", "--data-dir", str(blocker / "d"))
+    assert code == 2
+    assert err.startswith("winnow: error: data folder") and "--data-dir" in err
+
+
+def test_bad_emulator_setting(capsys, tmp_path):
+    code, _, err = _run(
+        capsys, "train", "--emulator", "--mistake-rate", "2", "--data-dir", str(tmp_path)
+    )
+    assert code == 2 and "mistake_rate must be in [0, 1]" in err
+
+
+def test_train_without_emulator_points_to_serve(capsys, tmp_path):
+    code, _, err = _run(capsys, "train", "--data-dir", str(tmp_path))
+    assert code == 2 and "winnow serve" in err
+
+
+def test_tasks_lists_shipped_tasks(capsys):
+    code, out, _ = _run(capsys, "tasks")
+    assert code == 0
+    assert "mountaincar-two-peaks" in out and "reacher-two-targets" in out
+    assert "demos shipped" in out
