@@ -269,6 +269,29 @@ def measure_batch(clips: int, frames: int, processes: int, out: Path) -> dict:
     }
 
 
+def _spin(loops: int) -> float:
+    start, total = time.perf_counter(), 0
+    for i in range(loops):
+        total += i
+    return time.perf_counter() - start
+
+
+def parallel_scaling(processes: int, loops: int = 5_000_000) -> float:
+    """How much of ``processes`` cores this machine gives now: 1.0 = all of them.
+
+    A pure-Python loop timed alone, then in ``processes`` processes at once; shared VMs
+    often give less than their core count, which bounds the batch's wall time.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    with ProcessPoolExecutor(processes, mp_context=get_context("spawn")) as pool:
+        list(pool.map(_spin, [1000] * processes))  # start the workers
+        alone = pool.submit(_spin, loops).result()
+        together = list(pool.map(_spin, [loops] * processes))
+    return alone / statistics.mean(together)
+
+
 def probe_gl(frames: int) -> None:
     """Child mode: bare HalfCheetah fps per core with this process's MUJOCO_GL, as JSON."""
     renderer = presets.half_cheetah(SETTINGS)
@@ -340,6 +363,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         tasks = [measure_task(t, args.frames, args.gym_frames, args.repeats, out) for t in TASKS]
+        scaling = parallel_scaling(args.processes)
         batch = measure_batch(args.batch, args.batch_frames, args.processes, out)
     backends = gl_backends(args.frames)
 
@@ -371,7 +395,9 @@ def main() -> None:
         f"\nBatch: {batch['clips']} HalfCheetah candidates x {batch['frames']} frames on "
         f"{batch['processes']} processes: {batch['wall_s']:.1f} s wall (target <= 30 s), "
         f"{batch['total_frames'] / batch['wall_s']:.0f} frames/s, "
-        f"{batch['mean_bytes'] / 1e3:.0f} kB per clip.\n"
+        f"{batch['mean_bytes'] / 1e3:.0f} kB per clip; this machine gave "
+        f"{scaling:.0%} of {batch['processes']} cores to {batch['processes']} busy processes "
+        "(a pure-Python loop, measured just before).\n"
     )
     print("| MUJOCO_GL | bare fps/core, shadows+reflections off | on | off / on | GL_RENDERER |")
     print("|---|---|---|---|---|")

@@ -18,7 +18,6 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from trainer.policy import PolicySettings
 from trainer.rollout import ActFn, rollout, sb3_actor
 from trainer.tasks import CostFn, CostReward, Task
 from trainer.types import Trajectory
@@ -26,6 +25,8 @@ from trainer.types import Trajectory
 log = logging.getLogger(__name__)
 
 SHIPPED = Path(__file__).parent / "tasks" / "shipped"
+DEMO_NOISE_STD = 0.3
+"""Action noise of the demonstrations: about the learner's own (see ``record_demos``)."""
 
 
 @dataclass(frozen=True)
@@ -203,7 +204,7 @@ def make_shipped(
     else:
         oracle, oracle_curve = train_ppo(task, task.target_cost, seed=seed + 100, progress=progress)
         oracle.save(out / "oracle.zip")
-    noise = float(np.exp(PolicySettings().log_std_init))
+    noise = DEMO_NOISE_STD
     rng = np.random.default_rng(seed)
     demos = record_demos(task, experts, n_demos, rng, noise_std=noise)
     save_demos(out / "demos.npz", demos)

@@ -47,8 +47,12 @@ class PolicySettings:
     """Discount."""
     gae_lambda: float = 0.95
     """GAE lambda."""
-    log_std_init: float = -1.2
-    """Log std of the Gaussian policy (-1.2: std 0.3): its noise is what people see."""
+    use_sde: bool = True
+    """Generalized state-dependent exploration: noise drawn once per trajectory (gSDE), so
+    candidates differ in where they go, not only in jitter; people judge that difference."""
+    log_std_init: float = -2.5
+    """Log std of the exploration weights (gSDE) or of the actions: its noise is what
+    people see in the candidates (-2.5 gives about 0.4 on the reacher's torques)."""
     learn_std: bool = False
     """Let PPO change the std. Off by default: actions are clipped to [-1, 1], so a learned
     std grows without bound under the -log pi bonus and the candidates turn to noise."""
@@ -72,6 +76,8 @@ def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
         gae_lambda=settings.gae_lambda,
         ent_coef=0.0,  # the entropy bonus is inside the reward (-log pi)
         policy_kwargs={"log_std_init": settings.log_std_init, "net_arch": list(settings.net_arch)},
+        use_sde=settings.use_sde,
+        sde_sample_freq=task.horizon,  # a fresh exploration matrix per trajectory
         seed=seed,
         device="cpu",
         verbose=0,

@@ -82,9 +82,16 @@ def _group_by_function(acts: list[ActFn]) -> list[tuple[ActFn, np.ndarray]]:
     return [(fn, np.array(idx)) for fn, idx in groups.values()]
 
 
-def sb3_actor(policy, *, deterministic: bool) -> ActFn:
-    """Action function of an SB3 policy (raw actions; ``rollout`` clips them)."""
+def sb3_actor(policy, *, deterministic: bool, batch: int | None = None) -> ActFn:
+    """Action function of an SB3 policy (raw actions; ``rollout`` clips them).
+
+    With gSDE and ``batch``, each of the ``batch`` trajectories gets its own exploration
+    matrix, drawn now and kept for the whole trajectory.
+    """
     import torch
+
+    if not deterministic and batch and getattr(policy, "use_sde", False):
+        policy.reset_noise(batch)
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():

@@ -157,7 +157,7 @@ def sample_candidates(
     task: Task, learner: Learner, k: int, rng: np.random.Generator
 ) -> list[Trajectory]:
     """``B~_i``: K samples of the stochastic policy, with the learned cost per step."""
-    trajs = rollout(task, sb3_actor(learner.model.policy, deterministic=False), k, rng)
+    trajs = rollout(task, sb3_actor(learner.model.policy, deterministic=False, batch=k), k, rng)
     return [
         Trajectory(
             obs=t.obs,
@@ -229,7 +229,7 @@ class EvalStats:
 def evaluate(task: Task, learner: Learner, n: int, rng: np.random.Generator) -> EvalStats:
     """Mean true costs of the deterministic and the stochastic policy over ``n`` rollouts."""
     det = rollout(task, sb3_actor(learner.model.policy, deterministic=True), n, rng)
-    sto = rollout(task, sb3_actor(learner.model.policy, deterministic=False), n, rng)
+    sto = rollout(task, sb3_actor(learner.model.policy, deterministic=False, batch=n), n, rng)
     tar = np.array([t.target_cost for t in det])
     return EvalStats(
         target_cost=float(tar.mean()),

@@ -45,6 +45,7 @@ class Task:
         description: one line for ``winnow tasks`` and the page.
         make_env: builds a fresh environment with fixed horizon and reward 0.
         horizon: steps per episode (no early termination).
+        dt: seconds per step, for clip timing.
         basic_cost: ``c_b``.
         target_cost: ``c_tar`` (ground truth; never given to the learner).
         mode_costs: one training cost per mode of the basic task (left peak, right peak, ...),
@@ -60,6 +61,7 @@ class Task:
     description: str
     make_env: Callable[[], gym.Env]
     horizon: int
+    dt: float
     basic_cost: CostFn
     target_cost: CostFn
     mode_costs: tuple[CostFn, ...]

@@ -96,6 +96,7 @@ TASK = register(
         description="Car between two peaks. Basic: climb either peak. Target: the right one.",
         make_env=make_env,
         horizon=HORIZON,
+        dt=0.05,
         basic_cost=basic_cost,
         target_cost=target_cost,
         mode_costs=(_left_mode, _right_mode),

@@ -87,11 +87,15 @@ def _mode_b(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 def make_renderer(settings):
     """Clip renderer: top-down view of the whole arena."""
-    import mujoco
+    import dataclasses
 
     from trainer.render import MujocoRenderer
+    from trainer.render.presets import REACHER_CAMERA
 
-    return MujocoRenderer(mujoco.MjModel.from_xml_path(str(XML)), settings, track_body=None)
+    import mujoco  # after trainer.render, which chooses the GL backend
+
+    model = mujoco.MjModel.from_xml_path(str(XML))
+    return MujocoRenderer(model, dataclasses.replace(settings, camera=REACHER_CAMERA))
 
 
 TASK = register(
@@ -100,6 +104,7 @@ TASK = register(
         description="Two-link arm, targets A and B. Basic: reach either. Target: the midpoint.",
         make_env=make_env,
         horizon=HORIZON,
+        dt=0.02,
         basic_cost=basic_cost,
         target_cost=target_cost,
         mode_costs=(_mode_a, _mode_b),
