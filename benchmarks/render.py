@@ -15,12 +15,14 @@ which is what bounds a pool with one worker per core. The wall figure is one pro
 ffmpeg free to run on another core. Each measurement is repeated and the median kept.
 Finally, a batch of candidates is rendered with ``render_batch`` and timed end to end.
 
-    python benchmarks/render.py            # about a minute on 2 cores
+    python benchmarks/render.py                     # about a minute on 2 cores
+    python benchmarks/render.py --multisamples 4    # with MuJoCo's default 4x MSAA
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import os
@@ -37,7 +39,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 # As in render_batch's workers, so that every path here is measured on one core's terms.
-os.environ.setdefault("LP_NUM_THREADS", "0")
+os.environ.setdefault("LP_NUM_THREADS", "1")
 
 # trainer.render chooses MUJOCO_GL; it must come before anything imports mujoco.
 from trainer.render import (
@@ -131,6 +133,7 @@ def bare_mujoco(
     qpos: np.ndarray,
     *,
     shadows_and_reflections: bool = False,
+    multisamples: int | None = None,
 ) -> tuple[Callable[[], int], Callable[[], None]]:
     """A bare ``mujoco.Renderer`` loop on the same model, flags and camera as Winnow's.
 
@@ -139,7 +142,10 @@ def bare_mujoco(
     """
     model = winnow_renderer.model
     data = mujoco.MjData(model)
+    # Read once, by the new context; by default the same as Winnow's.
+    model.vis.quality.offsamples = SETTINGS.multisamples if multisamples is None else multisamples
     renderer = mujoco.Renderer(model, height=SETTINGS.height, width=SETTINGS.width)
+    model.vis.quality.offsamples = SETTINGS.multisamples
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows_and_reflections
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows_and_reflections
     camera = winnow_renderer._camera  # same placement; lookat updated like Winnow's
@@ -253,6 +259,7 @@ def measure_batch(clips: int, frames: int, processes: int, out: Path) -> dict:
             dt=1.0 / SETTINGS.fps,
             qpos=qpos[i * frames : (i + 1) * frames],
             renderer_factory=f"{FACTORIES}:half_cheetah",
+            settings=SETTINGS,
         )
         for i in range(clips)
     ]
@@ -269,11 +276,11 @@ def measure_batch(clips: int, frames: int, processes: int, out: Path) -> dict:
     }
 
 
-def _spin(loops: int) -> float:
+def _spin(loops: int) -> tuple[int, float]:
     start, total = time.perf_counter(), 0
     for i in range(loops):
         total += i
-    return time.perf_counter() - start
+    return os.getpid(), time.perf_counter() - start
 
 
 def parallel_scaling(processes: int, loops: int = 5_000_000) -> float:
@@ -282,14 +289,15 @@ def parallel_scaling(processes: int, loops: int = 5_000_000) -> float:
     A pure-Python loop timed alone, then in ``processes`` processes at once; shared VMs
     often give less than their core count, which bounds the batch's wall time.
     """
-    from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    with ProcessPoolExecutor(processes, mp_context=get_context("spawn")) as pool:
-        list(pool.map(_spin, [1000] * processes))  # start the workers
-        alone = pool.submit(_spin, loops).result()
-        together = list(pool.map(_spin, [loops] * processes))
-    return alone / statistics.mean(together)
+    with get_context("spawn").Pool(processes) as pool:  # a Pool starts all its workers
+        pool.map(_spin, [1000] * processes, chunksize=1)
+        alone = pool.apply(_spin, (loops,))[1]
+        together = pool.map(_spin, [loops] * processes, chunksize=1)
+    if len({pid for pid, _ in together}) < processes:
+        logger.warning("parallel_scaling: one worker ran two loops; the figure is too high")
+    return alone / statistics.mean(seconds for _, seconds in together)
 
 
 def probe_gl(frames: int) -> None:
@@ -297,9 +305,10 @@ def probe_gl(frames: int) -> None:
     renderer = presets.half_cheetah(SETTINGS)
     qpos = rollout_qpos("HalfCheetah-v5", frames - 1, seed=1)
     result: dict[str, float | str] = {"gl": GL_BACKEND}
-    for label, on in (("flags_off", False), ("flags_on", True)):
+    variants = (("winnow", False, SETTINGS.multisamples), ("msaa4", False, 4), ("gym", True, 4))
+    for label, on, samples in variants:
         rows = qpos[: len(qpos) // 4] if on else qpos  # with the flags on it is ~10x slower
-        run, close = bare_mujoco(renderer, rows, shadows_and_reflections=on)
+        run, close = bare_mujoco(renderer, rows, shadows_and_reflections=on, multisamples=samples)
         run()
         result[label] = timed(run).fps_per_core
         close()
@@ -316,7 +325,10 @@ def gl_backends(frames: int) -> list[dict]:
     for backend in ("osmesa", "egl"):
         env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
         proc = subprocess.run(
-            [sys.executable, __file__, "--probe-gl", "--frames", str(frames)],
+            [
+                *(sys.executable, __file__, "--probe-gl", "--frames", str(frames)),
+                *("--multisamples", str(SETTINGS.multisamples)),
+            ],
             env=env,
             capture_output=True,
             text=True,
@@ -346,6 +358,7 @@ def fmt(value: float, digits: int = 0) -> str:
 
 
 def main() -> None:
+    global SETTINGS
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=240, help="frames per measured clip")
     parser.add_argument("--gym-frames", type=int, default=60, help="frames for gymnasium's path")
@@ -353,8 +366,12 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=20, help="candidates in the batch")
     parser.add_argument("--batch-frames", type=int, default=200, help="frames per candidate")
     parser.add_argument("--processes", type=int, default=2, help="worker processes for the batch")
+    parser.add_argument(
+        "--multisamples", type=int, default=SETTINGS.multisamples, help="RenderSettings MSAA"
+    )
     parser.add_argument("--probe-gl", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    SETTINGS = dataclasses.replace(SETTINGS, multisamples=args.multisamples)
     logging.basicConfig(level=logging.WARNING)
     if args.probe_gl:
         probe_gl(args.frames)
@@ -370,7 +387,8 @@ def main() -> None:
     print(
         f"{time.strftime('%Y-%m-%d')}; {machine()}; MUJOCO_GL={GL_BACKEND}, "
         f"LP_NUM_THREADS={os.environ['LP_NUM_THREADS']}; {SETTINGS.width}x{SETTINGS.height}, "
-        f"crf {SETTINGS.crf}, preset {SETTINGS.preset}, x264 {SETTINGS.x264_params}; "
+        f"{SETTINGS.multisamples}x MSAA, crf {SETTINGS.crf}, preset {SETTINGS.preset}, "
+        f"x264 {SETTINGS.x264_params}; "
         f"{args.frames}-frame clips, median of {args.repeats}\n"
     )
     print(
@@ -399,15 +417,22 @@ def main() -> None:
         f"{scaling:.0%} of {batch['processes']} cores to {batch['processes']} busy processes "
         "(a pure-Python loop, measured just before).\n"
     )
-    print("| MUJOCO_GL | bare fps/core, shadows+reflections off | on | off / on | GL_RENDERER |")
-    print("|---|---|---|---|---|")
+    print(
+        "HalfCheetah, bare mujoco.Renderer, fps/core, by GL backend and settings "
+        f"(Winnow's: shadows and reflections off, {SETTINGS.multisamples}x MSAA):\n"
+    )
+    print(
+        "| MUJOCO_GL | Winnow's settings | 4x MSAA | 4x MSAA + shadows + reflections "
+        "| Winnow's / all on | GL_RENDERER |"
+    )
+    print("|---|---|---|---|---|---|")
     for b in backends:
         if "error" in b:
-            print(f"| {b['gl']} | failed: {b['error']} | | | |")
+            print(f"| {b['gl']} | failed: {b['error']} | | | | |")
         else:
             print(
-                f"| {b['gl']} | {fmt(b['flags_off'])} | {fmt(b['flags_on'])} "
-                f"| {fmt(b['flags_off'] / b['flags_on'], 1)} | {b['gl_renderer']} |"
+                f"| {b['gl']} | {fmt(b['winnow'])} | {fmt(b['msaa4'])} | {fmt(b['gym'])} "
+                f"| {fmt(b['winnow'] / b['gym'], 1)} | {b['gl_renderer']} |"
             )
 
 

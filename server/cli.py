@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--n-demos", type=int, default=50, help="demonstrations to record")
     demos.add_argument("--out", help="output folder (default: the task's shipped folder)")
     demos.add_argument(
-        "--reuse-experts", action="store_true", help="keep the trained experts, re-record demos"
+        "--reuse-experts", action="store_true", help="keep the mode experts; retrain the oracle, re-record demos"
     )
     demos.set_defaults(func=cmd_demos)
 

@@ -183,7 +183,7 @@ def make_shipped(
     reuse_experts: bool = False,
     eval_episodes: int = 100,
 ) -> ExpertReport:
-    """Train the mode experts and the oracle, record demos, write them under ``out``."""
+    """Train the mode experts (or reuse them) and the oracle, record demos, write to ``out``."""
     out = out or shipped_dir(task)
     out.mkdir(parents=True, exist_ok=True)
     old = json.loads((out / "experts.json").read_text()) if reuse_experts else None
@@ -199,11 +199,16 @@ def make_shipped(
             model.save(out / f"expert_{mode}.zip")
         experts.append(model)
         curves.append(curve)
-    if old is not None:
-        oracle, oracle_curve = PPO.load(out / "oracle.zip", device="cpu"), old["oracle_curve"]
-    else:
-        oracle, oracle_curve = train_ppo(task, task.target_cost, seed=seed + 100, progress=progress)
-        oracle.save(out / "oracle.zip")
+    # The oracle is always trained: it depends on c_tar, which may have changed.
+    oracle, oracle_curve = train_ppo(
+        task,
+        task.target_cost,
+        seed=seed + 100,
+        total_timesteps=task.expert_ppo.oracle_timesteps,
+        eval_episodes=20,
+        progress=progress,
+    )
+    oracle.save(out / "oracle.zip")
     noise = DEMO_NOISE_STD
     rng = np.random.default_rng(seed)
     demos = record_demos(task, experts, n_demos, rng, noise_std=noise)

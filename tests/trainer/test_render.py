@@ -227,6 +227,18 @@ def test_reacher_clip_is_slowed_to_two_seconds(tmp_path: Path) -> None:
     assert np.all(still == still[0])  # same qpos, same picture
 
 
+@pytest.mark.gl
+def test_camera_follows_the_cheetah() -> None:
+    qpos = np.zeros((2, 9))
+    qpos[1, 0] = 25.0  # 25 m further along x: out of any fixed view
+    with presets.half_cheetah(SETTINGS) as renderer:
+        frames = np.stack(list(renderer.frames(qpos))).astype(np.int16)
+    for frame in frames:
+        body = frame[..., 0] - frame[..., 2] > 40  # tan and pink body; floor and sky are grey
+        assert body.sum() > 300
+        assert abs(np.argwhere(body)[:, 1].mean() - SETTINGS.width / 2) < 30
+
+
 # ---- batches -----------------------------------------------------------------------------
 
 

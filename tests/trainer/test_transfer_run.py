@@ -160,3 +160,21 @@ def test_killed_cli_run_resumes(data_dir):
         ).fetchall()
         assert per_episode == [(1, 8), (2, 8)]
         assert conn.execute("pragma integrity_check").fetchone()[0] == "ok"
+
+
+@pytest.mark.gl
+def test_candidates_are_offered_with_their_clips(factory, data_dir):
+    """With rendering on, every candidate reaches the store with an MP4 and a poster."""
+    config = TransferConfig(
+        task="reacher-two-targets", budget="smoke", emulator=EmulatorSettings(temperature=2.0)
+    )
+    run = resume_or_create(factory, config, data_dir)
+    TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
+    with factory.begin() as session:
+        for episode in list_episodes(session, run.id)[1:]:
+            for c in list_candidates(session, episode.id):
+                assert c.clip_path and c.poster_path
+                clip = data_dir / run.artifacts_dir / c.clip_path
+                assert clip.stat().st_size > 1000
+                assert clip.read_bytes()[4:8] == b"ftyp"
+                assert (data_dir / run.artifacts_dir / c.poster_path).stat().st_size > 500

@@ -32,8 +32,11 @@ class CameraSettings:
     def __post_init__(self) -> None:
         if self.distance <= 0:
             raise ValueError(f"distance must be positive, got {self.distance}")
-        if self.lookat is not None and len(self.lookat) != 3:
-            raise ValueError(f"lookat must be (x, y, z), got {self.lookat}")
+        if self.lookat is not None:
+            if len(self.lookat) != 3:
+                raise ValueError(f"lookat must be (x, y, z), got {self.lookat}")
+            # A tuple of floats whatever was passed, so settings stay hashable (renderer keys).
+            object.__setattr__(self, "lookat", tuple(float(v) for v in self.lookat))
 
     @property
     def tracking(self) -> bool:
@@ -69,6 +72,8 @@ class RenderSettings:
     """MuJoCo's mjRND_SHADOW scene flag (off: several times faster on a CPU)."""
     reflections: bool = False
     """MuJoCo's mjRND_REFLECTION scene flag (off: several times faster on a CPU)."""
+    multisamples: int = 0
+    """MSAA samples per pixel (MuJoCo's default is 4; 0 renders ~2.5x faster on a CPU)."""
     crf: int = 28
     """H.264 constant rate factor, 0 (lossless) to 51 (worst)."""
     preset: str = "superfast"
@@ -87,6 +92,8 @@ class RenderSettings:
             raise ValueError(f"fps must be positive, got {self.fps}")
         if not 0 < self.min_seconds <= self.max_seconds:
             raise ValueError("need 0 < min_seconds <= max_seconds")
+        if not 0 <= self.multisamples <= 16:
+            raise ValueError(f"multisamples must be in [0, 16], got {self.multisamples}")
         if not 0 <= self.crf <= 51:
             raise ValueError(f"crf must be in [0, 51], got {self.crf}")
 

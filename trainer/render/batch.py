@@ -116,9 +116,10 @@ def _close_renderers() -> None:
 
 
 def _init_worker() -> None:
-    # llvmpipe (Mesa's CPU rasterizer) rasterizes in the calling thread, no helper threads:
-    # the pool already has a worker per core, and helper threads only add hand-offs.
-    os.environ.setdefault("LP_NUM_THREADS", "0")
+    # One rasterizer thread for llvmpipe (Mesa's CPU GL): the pool already has a worker per
+    # core. Not 0 (rasterize in the caller): measured here, two processes with 0 took turns
+    # instead of running side by side (half the throughput each).
+    os.environ.setdefault("LP_NUM_THREADS", "1")
     Finalize(None, _close_renderers, exitpriority=10)
 
 

@@ -35,7 +35,8 @@ class MujocoRenderer:
         """Create the GL context and scene.
 
         Args:
-            model: The model; its offscreen buffer is grown to the frame size if needed.
+            model: The model. Its offscreen buffer is grown to the frame size if needed and
+                its ``vis.quality.offsamples`` set to ``settings.multisamples``.
             settings: Frame size, scene flags and camera.
             track_body: Body whose position the camera's lookat follows when the camera
                 has no fixed lookat; ``None`` means body 1, the model's root body.
@@ -44,6 +45,7 @@ class MujocoRenderer:
         self.model = model
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, settings.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, settings.height)
+        model.vis.quality.offsamples = settings.multisamples  # read when the context is made
         self._data = mujoco.MjData(model)
         self._renderer = mujoco.Renderer(model, height=settings.height, width=settings.width)
         flags = self._renderer.scene.flags

@@ -24,6 +24,7 @@ class PPOSettings:
     """PPO hyper-parameters for the experts and the oracle of one task."""
 
     total_timesteps: int = 200_000
+    oracle_timesteps: int = 400_000
     n_envs: int = 8
     n_steps: int = 256
     batch_size: int = 256

@@ -1,7 +1,7 @@
 """Mountain car in a valley between two peaks.
 
 Basic task: climb high, either peak. Target task: climb the right peak only.
-The car is just strong enough to drive straight up either slope.
+The car is strong enough to drive straight up either slope: the task is which peak, not how.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from trainer.tasks.base import PPOSettings, Task, register
 
 X_MAX = 1.2  # walls (and peaks) at +-X_MAX
 V_MAX = 0.07
-POWER = 0.0025
+POWER = 0.0035
 GRAVITY = 0.0025
-HORIZON = 150
+HORIZON = 100
 
 
 def height(x: np.ndarray | float) -> np.ndarray:
@@ -70,8 +70,12 @@ def basic_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``c_tar = 1 - x / X_MAX``: 0 on the right peak, 2 on the left one."""
-    return 1.0 - obs[:, 0]
+    """``c_tar = c_b + (1 - x / X_MAX)``: 0 on the right peak, 2 in the valley and on the left.
+
+    The emulator judges by ``c_h = c_tar - c_b = 1 - x / X_MAX``, the distance to the right
+    peak, which ranks the left peak below the valley below the right peak.
+    """
+    return basic_cost(obs, actions) + 1.0 - obs[:, 0]
 
 
 def _left_mode(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -102,6 +106,8 @@ TASK = register(
         mode_costs=(_left_mode, _right_mode),
         renderer="trainer.tasks.mountaincar:make_renderer",
         emulator_temperature=50.0,
-        expert_ppo=PPOSettings(total_timesteps=150_000, log_std_init=0.0, n_steps=256),
+        expert_ppo=PPOSettings(
+            total_timesteps=150_000, oracle_timesteps=400_000, log_std_init=0.0, n_steps=256
+        ),
     )
 )

@@ -2,7 +2,8 @@
 
 Basic task: reach either target (A or B). Target task: reach the midpoint between them.
 The targets sit at radius 0.17 and +-50 degrees, so each is 0.13 from the midpoint: the basic
-expert, parked on A or B, pays about 0.13 per step on the target task, far outside seed noise.
+expert, parked on A or B, pays 0.26 per step on the target task against the oracle's 0.13,
+far outside seed noise.
 """
 
 from __future__ import annotations
@@ -73,8 +74,15 @@ def basic_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``c_tar = |tip - (A + B) / 2| + 0.1 |a|^2``."""
-    return _distance(obs, MIDPOINT) + _control(actions)
+    """``c_tar = c_b + 2 |tip - (A + B) / 2|``: the basic task plus the way to the midpoint.
+
+    The emulator judges by ``c_h = c_tar - c_b``, i.e. by the distance to the midpoint alone.
+    With a plain ``c_tar = |tip - mid|`` that difference would be ``|tip - mid| - min(d_A,
+    d_B)``, which rates an arm flailing far from everything above one parked on A or B, and
+    selection drifts to flailing. The weight 2 keeps the midpoint optimal (0.13 per step
+    there against 0.26 on A or B).
+    """
+    return basic_cost(obs, actions) + 2.0 * _distance(obs, MIDPOINT)
 
 
 def _mode_a(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -109,7 +117,7 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=(_mode_a, _mode_b),
         renderer="trainer.tasks.reacher:make_renderer",
-        emulator_temperature=1.0,
-        expert_ppo=PPOSettings(total_timesteps=300_000),
+        emulator_temperature=2.0,
+        expert_ppo=PPOSettings(total_timesteps=300_000, oracle_timesteps=600_000),
     )
 )

@@ -1,0 +1,59 @@
+"""Learning curves of the shipped PPO experts and oracles (from `winnow demos`).
+
+    python benchmarks/experts.py   # writes benchmarks/figures/experts-<task>.png, prints a table
+
+The oracle is PPO on c_tar from random initialization: its curve shows whether it converged
+(a weak oracle makes any transferred policy look good) and doubles as the random-init baseline.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from trainer.experts import shipped_dir  # noqa: E402
+from trainer.tasks import all_tasks  # noqa: E402
+
+
+def main() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = ROOT / "benchmarks" / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    print("| task | demos (modes) | basic expert C_tar | oracle C_tar | oracle steps |")
+    print("|---|---|---|---|---|")
+    for task in all_tasks():
+        path = shipped_dir(task) / "experts.json"
+        if not path.exists():
+            continue
+        rep = json.loads(path.read_text())
+        fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
+        for mode, curve in enumerate(rep["mode_curves"]):
+            ax.plot([p["steps"] for p in curve], [p["cost"] for p in curve], label=f"mode {mode} expert (its mode cost)")
+        oc = rep["oracle_curve"]
+        ax.plot([p["steps"] for p in oc], [p["cost"] for p in oc], color="green", label="oracle (c_tar)")
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("episode cost (deterministic policy)")
+        ax.set_title(f"{task.name}: PPO learning curves")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / f"experts-{task.name}.png")
+        plt.close(fig)
+        modes = sorted(set(rep["demo_modes"]))
+        print(
+            f"| {task.name} | {rep['n_demos']} ({', '.join(str(rep['demo_modes'].count(m)) for m in modes)}) | "
+            f"{rep['basic_target_cost']:.2f} +- {rep['basic_target_cost_std']:.2f} | "
+            f"{rep['oracle_target_cost']:.2f} +- {rep['oracle_target_cost_std']:.2f} | {oc[-1]['steps']} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
