@@ -88,6 +88,31 @@ class TransferConfig:
     def budget_settings(self) -> Budget:
         return BUDGETS[self.budget]
 
+    def with_overrides(self, items: list[str]) -> TransferConfig:
+        """Apply ``section.field=value`` overrides (sections: policy, irl)."""
+        config = self
+        for item in items:
+            key, sep, raw = item.partition("=")
+            section, dot, name = key.partition(".")
+            if not sep or not dot or section not in ("policy", "irl"):
+                raise ValueError(f"--set {item!r}: expected policy.FIELD=VALUE or irl.FIELD=VALUE")
+            current = getattr(config, section)
+            fields = {f.name: f for f in dataclasses.fields(current)}
+            if name not in fields:
+                raise ValueError(f"--set {item!r}: {section} has no field {name!r}")
+            old = getattr(current, name)
+            try:
+                if isinstance(old, bool):
+                    value: Any = {"true": True, "false": False}[raw.lower()]
+                elif isinstance(old, tuple):
+                    value = tuple(int(v) for v in raw.split(","))
+                else:
+                    value = type(old)(raw)
+            except (KeyError, ValueError):
+                raise ValueError(f"--set {item!r}: {raw!r} is not a valid {type(old).__name__}") from None
+            config = dataclasses.replace(config, **{section: dataclasses.replace(current, **{name: value})})
+        return config
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
