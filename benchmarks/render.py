@@ -12,7 +12,8 @@ at 240x240, it measures in one run:
 
 "Per core" is frames per CPU-second: this process's CPU time plus its ffmpeg children's,
 which is what bounds a pool with one worker per core. The wall figure is one process, with
-ffmpeg free to run on another core. Each measurement is repeated and the median kept.
+ffmpeg free to run on another core. Each measurement is repeated (bare and Winnow
+interleaved) and the median kept: this machine's speed drifts by 10-20% within minutes.
 Finally, a batch of candidates is rendered with ``render_batch`` and timed end to end.
 
     python benchmarks/render.py                     # about a minute on 2 cores
@@ -164,8 +165,8 @@ def bare_mujoco(
     return run, renderer.close
 
 
-def gym_default(task: Task, qpos: np.ndarray) -> tuple[Callable[[], int], Callable[[], None]]:
-    """gymnasium's own ``rgb_array`` rendering of the same states."""
+def gym_default(task: Task) -> tuple[Callable[[np.ndarray], int], Callable[[], None]]:
+    """gymnasium's own ``rgb_array`` rendering of given states, and its ``close``."""
     import gymnasium as gym
 
     if task.mujoco:
@@ -176,7 +177,7 @@ def gym_default(task: Task, qpos: np.ndarray) -> tuple[Callable[[], int], Callab
     env.reset(seed=0)
     base = env.unwrapped
 
-    def run() -> int:
+    def run(qpos: np.ndarray) -> int:
         for row in qpos:
             if task.mujoco:
                 base.set_state(row, np.zeros(base.model.nv))
@@ -224,12 +225,13 @@ def measure_task(task: Task, frames: int, gym_frames: int, repeats: int, out: Pa
     close_bare()
     gyms: list[Timing] = []
     try:
-        run_gym, close_gym = gym_default(task, qpos[:gym_frames])
-        run_gym()
+        run_gym, close_gym = gym_default(task)
+        run_gym(qpos[:3])  # its renderer starts on the first call
     except DependencyNotInstalled as error:  # e.g. no pygame for the classic-control envs
         logger.warning("no gymnasium baseline for %s: %s", task.name, error)
     else:
-        gyms = [timed(run_gym) for _ in range(max(1, repeats - 1))]
+        # Slow (about 15 frames/s with its shadows and reflections): fewer frames and repeats.
+        gyms = [timed(lambda: run_gym(qpos[:gym_frames])) for _ in range(2)]
         close_gym()
     if hasattr(renderer, "close"):
         renderer.close()
@@ -305,12 +307,18 @@ def probe_gl(frames: int) -> None:
     renderer = presets.half_cheetah(SETTINGS)
     qpos = rollout_qpos("HalfCheetah-v5", frames - 1, seed=1)
     result: dict[str, float | str] = {"gl": GL_BACKEND}
-    variants = (("winnow", False, SETTINGS.multisamples), ("msaa4", False, 4), ("gym", True, 4))
-    for label, on, samples in variants:
-        rows = qpos[: len(qpos) // 4] if on else qpos  # with the flags on it is ~10x slower
+    # (label, shadows and reflections, MSAA samples, share of the frames, repeats): the
+    # slow variants render fewer frames.
+    variants = (
+        ("winnow", False, SETTINGS.multisamples, 1, 3),
+        ("msaa4", False, 4, 2, 3),
+        ("gym", True, 4, 8, 2),
+    )
+    for label, on, samples, share, repeats in variants:
+        rows = qpos[: len(qpos) // share]
         run, close = bare_mujoco(renderer, rows, shadows_and_reflections=on, multisamples=samples)
         run()
-        result[label] = timed(run).fps_per_core
+        result[label] = statistics.median(timed(run).fps_per_core for _ in range(repeats))
         close()
     from OpenGL import GL
 
@@ -362,7 +370,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=240, help="frames per measured clip")
     parser.add_argument("--gym-frames", type=int, default=60, help="frames for gymnasium's path")
-    parser.add_argument("--repeats", type=int, default=3, help="repeats per measurement")
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per measurement")
     parser.add_argument("--batch", type=int, default=20, help="candidates in the batch")
     parser.add_argument("--batch-frames", type=int, default=200, help="frames per candidate")
     parser.add_argument("--processes", type=int, default=2, help="worker processes for the batch")

@@ -109,8 +109,10 @@ class TransferConfig:
                 else:
                     value = type(old)(raw)
             except (KeyError, ValueError):
-                raise ValueError(f"--set {item!r}: {raw!r} is not a valid {type(old).__name__}") from None
-            config = dataclasses.replace(config, **{section: dataclasses.replace(current, **{name: value})})
+                kind = type(old).__name__
+                raise ValueError(f"--set {item!r}: {raw!r} is not a valid {kind}") from None
+            updated = dataclasses.replace(current, **{name: value})
+            config = dataclasses.replace(config, **{section: updated})
         return config
 
     def to_dict(self) -> dict[str, Any]:

@@ -109,9 +109,34 @@ def record_demos(
     discriminator that includes ``pi(a | s)`` cannot compare noiseless demonstrations with
     noisy samples without learning the noise instead of the task.
     """
+    return rollout(task, basic_expert(task, experts, n, noise_std=noise_std, rng=rng), n, rng)
+
+
+def basic_expert(
+    task: Task, experts: list[PPO], n: int, *, noise_std: float, rng: np.random.Generator
+) -> list[ActFn]:
+    """One action function per trajectory: the mode experts, chosen by ``task.demo_mode``
+    from the first observation (or taking turns), with optional action noise."""
     means = [sb3_actor(e.policy, deterministic=True) for e in experts]
-    acts = [noisy(means[i % len(means)], noise_std, rng) for i in range(n)]
-    return rollout(task, acts, n, rng)
+    acts: list[ActFn] = []
+    for i in range(n):
+        chooser = _ModeByStart(task, means, default=i % len(means))
+        acts.append(noisy(chooser, noise_std, rng) if noise_std > 0 else chooser)
+    return acts
+
+
+class _ModeByStart:
+    """Picks a mode expert on its first call (from the first observation) and keeps it."""
+
+    def __init__(self, task: Task, means: list[ActFn], *, default: int) -> None:
+        self.task, self.means, self.mode = task, means, None
+        self.default = default
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.mode is None:
+            choose = self.task.demo_mode
+            self.mode = self.default if choose is None else choose(obs[0])
+        return self.means[self.mode](obs)
 
 
 def noisy(act: ActFn, std: float, rng: np.random.Generator) -> ActFn:
@@ -213,8 +238,8 @@ def make_shipped(
     rng = np.random.default_rng(seed)
     demos = record_demos(task, experts, n_demos, rng, noise_std=noise)
     save_demos(out / "demos.npz", demos)
-    means = [sb3_actor(e.policy, deterministic=True) for e in experts]
-    basic = rollout(task, [means[i % len(means)] for i in range(eval_episodes)], eval_episodes, rng)
+    basic_acts = basic_expert(task, experts, eval_episodes, noise_std=0.0, rng=rng)
+    basic = rollout(task, basic_acts, eval_episodes, rng)
     oracle_mean = sb3_actor(oracle.policy, deterministic=True)
     oracle_det = rollout(task, oracle_mean, eval_episodes, rng)
     oracle_noisy = rollout(task, noisy(oracle_mean, noise, rng), eval_episodes, rng)
@@ -227,7 +252,7 @@ def make_shipped(
         oracle_curve=oracle_curve,
         demo_basic_cost=float(np.mean([d.basic_cost for d in demos])),
         demo_target_cost=float(np.mean([d.target_cost for d in demos])),
-        demo_modes=[i % len(experts) for i in range(n_demos)],
+        demo_modes=[_mode_of(task, d, len(experts), i) for i, d in enumerate(demos)],
         basic_target_cost=float(np.mean([t.target_cost for t in basic])),
         basic_target_cost_std=float(np.std([t.target_cost for t in basic])),
         oracle_target_cost=float(np.mean([t.target_cost for t in oracle_det])),
@@ -236,6 +261,10 @@ def make_shipped(
     )
     (out / "experts.json").write_text(json.dumps(asdict(report), indent=1))
     return report
+
+
+def _mode_of(task: Task, demo: Trajectory, n_modes: int, i: int) -> int:
+    return i % n_modes if task.demo_mode is None else task.demo_mode(demo.obs[0])
 
 
 def load_experts(task: Task) -> list[PPO]:

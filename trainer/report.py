@@ -36,7 +36,10 @@ def shipped_references(task: Task) -> References | None:
 
 def episode_table(episodes: list[dict], references: References | None) -> str:
     """Markdown table, one row per episode (``episodes``: stored episode stats)."""
-    head = "| episode | target cost | score | stoch. target cost | rejected/K | put back | D acc | corr(C_theta, C_tar) | train s |"
+    head = (
+        "| episode | target cost | score | stoch. target cost | rejected/K | put back | D acc "
+        "| corr(C_theta, C_tar) | train s |"
+    )
     rows = [head, "|" + "---|" * 9]
     for s in episodes:
         ev = s["evaluation"]

@@ -155,7 +155,8 @@ def test_killed_cli_run_resumes(data_dir):
         assert conn.execute("select count(*) from runs").fetchone()[0] == 1
         assert conn.execute("select state from runs").fetchone()[0] == "done"
         per_episode = conn.execute(
-            'select e."index", count(c.id) from episodes e join candidates c on c.episode_id = e.id '
+            'select e."index", count(c.id) from episodes e '
+            "join candidates c on c.episode_id = e.id "
             'where e."index" > 0 group by e."index" order by e."index"'
         ).fetchall()
         assert per_episode == [(1, 8), (2, 8)]
@@ -178,3 +179,35 @@ def test_candidates_are_offered_with_their_clips(factory, data_dir):
                 assert clip.stat().st_size > 1000
                 assert clip.read_bytes()[4:8] == b"ftyp"
                 assert (data_dir / run.artifacts_dir / c.poster_path).stat().st_size > 500
+
+
+def test_same_seed_same_run(tmp_path):
+    """Seeding happens once at the entry point: two runs with one seed give the same batch."""
+    from trainer.run import open_store
+
+    costs = []
+    for name in ("a", "b"):
+        data = tmp_path / name
+        data.mkdir()
+        factory = open_store(data)
+        run = resume_or_create(factory, _config(seed=11), data)
+        TransferWorker(factory, run.id, _labeler(factory, seed=11), data_dir=data).run_all()
+        with factory.begin() as session:
+            episodes = list_episodes(session, run.id)
+            costs.append(
+                [c.true_target_cost for e in episodes[1:] for c in list_candidates(session, e.id)]
+            )
+    assert len(costs[0]) == 16
+    assert costs[0] == costs[1]
+
+
+def test_config_overrides():
+    config = _config().with_overrides(
+        ["policy.log_std_init=-2", "irl.hidden=32,32", "policy.use_sde=false"]
+    )
+    assert config.policy.log_std_init == -2.0
+    assert config.irl.hidden == (32, 32)
+    assert config.policy.use_sde is False
+    for bad in ("policy.nope=1", "render=1", "irl.grad_penalty=abc"):
+        with pytest.raises(ValueError, match="--set"):
+            _config().with_overrides([bad])

@@ -69,15 +69,15 @@ class RenderSettings:
     min_seconds: float = 2.0
     """Shortest clip; shorter episodes are slowed down to last this long."""
     shadows: bool = False
-    """MuJoCo's mjRND_SHADOW scene flag (off: several times faster on a CPU)."""
+    """MuJoCo's mjRND_SHADOW scene flag (with reflections, off is ~10x faster on a CPU)."""
     reflections: bool = False
-    """MuJoCo's mjRND_REFLECTION scene flag (off: several times faster on a CPU)."""
+    """MuJoCo's mjRND_REFLECTION scene flag (see ``shadows``)."""
     multisamples: int = 0
-    """MSAA samples per pixel (MuJoCo's default is 4; 0 renders ~2.5x faster on a CPU)."""
+    """MSAA samples per pixel (MuJoCo's default is 4; 0 is ~2.7x faster on a CPU, edges jaggier)."""
     crf: int = 28
     """H.264 constant rate factor, 0 (lossless) to 51 (worst)."""
     preset: str = "superfast"
-    """libx264 speed preset (encoding costs about a tenth of rendering with this one)."""
+    """libx264 speed preset (superfast: ~0.5 ms of CPU per 240x240 frame)."""
     x264_params: str = "subme=0:mbtree=1:rc-lookahead=10"
     """Extra libx264 options: full-pel motion search, and the macroblock tree (~25% smaller)."""
     camera: CameraSettings = field(default_factory=CameraSettings)

@@ -52,6 +52,10 @@ class Task:
         mode_costs: one training cost per mode of the basic task (left peak, right peak, ...),
             each minimized by a policy that is also optimal for ``c_b``; the demonstrations
             mix the experts trained on them so that ``B_0`` really holds every mode.
+        demo_mode: which mode's expert demonstrates from a first observation (the nearer
+            peak, the nearer target). The basic expert is then a function of the state that
+            a Gaussian policy can imitate, rather than a coin flip it collapses onto one side
+            of; ``None`` lets the experts take turns.
         renderer: ``"module:function"`` returning a clip renderer for this task's qpos.
         emulator_temperature: default ``T`` of the emulator, chosen from the spread of
             ``C_h`` under the basic expert (see ``winnow demos`` output).
@@ -69,6 +73,7 @@ class Task:
     renderer: str
     emulator_temperature: float
     expert_ppo: PPOSettings = PPOSettings()
+    demo_mode: Callable[[np.ndarray], int] | None = None
 
     def hidden_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The emulator's per-step ``c_h = c_tar - c_b``."""

@@ -87,6 +87,10 @@ def _right_mode(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return basic_cost(obs, actions) + np.maximum(-obs[:, 0], 0.0)
 
 
+def _nearer_peak(obs: np.ndarray) -> int:
+    return int(obs[0] >= 0.0)  # mode 0: left peak, mode 1: right peak
+
+
 def make_renderer(settings):
     """Clip renderer: the car on the two-peak landscape."""
     from trainer.render import CurveRenderer
@@ -104,6 +108,7 @@ TASK = register(
         basic_cost=basic_cost,
         target_cost=target_cost,
         mode_costs=(_left_mode, _right_mode),
+        demo_mode=_nearer_peak,
         renderer="trainer.tasks.mountaincar:make_renderer",
         emulator_temperature=50.0,
         expert_ppo=PPOSettings(

@@ -93,14 +93,22 @@ def _mode_b(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return _distance(obs, TARGET_B) + _control(actions)
 
 
+def _nearer_target(obs: np.ndarray) -> int:
+    tip = obs[6:8]
+    return int(np.linalg.norm(tip - TARGET_B) < np.linalg.norm(tip - TARGET_A))  # 0: A, 1: B
+
+
 def make_renderer(settings):
     """Clip renderer: top-down view of the whole arena."""
     import dataclasses
 
+    from trainer.gl import configure_gl
+
+    configure_gl()  # before mujoco is first imported
+    import mujoco
+
     from trainer.render import MujocoRenderer
     from trainer.render.presets import REACHER_CAMERA
-
-    import mujoco  # after trainer.render, which chooses the GL backend
 
     model = mujoco.MjModel.from_xml_path(str(XML))
     return MujocoRenderer(model, dataclasses.replace(settings, camera=REACHER_CAMERA))
@@ -116,6 +124,7 @@ TASK = register(
         basic_cost=basic_cost,
         target_cost=target_cost,
         mode_costs=(_mode_a, _mode_b),
+        demo_mode=_nearer_target,
         renderer="trainer.tasks.reacher:make_renderer",
         emulator_temperature=2.0,
         expert_ppo=PPOSettings(total_timesteps=300_000, oracle_timesteps=600_000),
