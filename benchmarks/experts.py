@@ -36,9 +36,15 @@ def main() -> None:
         rep = json.loads(path.read_text())
         fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
         for mode, curve in enumerate(rep["mode_curves"]):
-            ax.plot([p["steps"] for p in curve], [p["cost"] for p in curve], label=f"mode {mode} expert (its mode cost)")
+            ax.plot(
+                [p["steps"] for p in curve],
+                [p["cost"] for p in curve],
+                label=f"mode {mode} expert (its mode cost)",
+            )
         oc = rep["oracle_curve"]
-        ax.plot([p["steps"] for p in oc], [p["cost"] for p in oc], color="green", label="oracle (c_tar)")
+        ax.plot(
+            [p["steps"] for p in oc], [p["cost"] for p in oc], color="green", label="oracle (c_tar)"
+        )
         ax.set_xlabel("environment steps")
         ax.set_ylabel("episode cost (deterministic policy)")
         ax.set_title(f"{task.name}: PPO learning curves")
@@ -48,10 +54,11 @@ def main() -> None:
         fig.savefig(out / f"experts-{task.name}.png")
         plt.close(fig)
         modes = sorted(set(rep["demo_modes"]))
+        mix = ", ".join(str(rep["demo_modes"].count(m)) for m in modes)
+        basic = f"{rep['basic_target_cost']:.2f} +- {rep['basic_target_cost_std']:.2f}"
+        oracle = f"{rep['oracle_target_cost']:.2f} +- {rep['oracle_target_cost_std']:.2f}"
         print(
-            f"| {task.name} | {rep['n_demos']} ({', '.join(str(rep['demo_modes'].count(m)) for m in modes)}) | "
-            f"{rep['basic_target_cost']:.2f} +- {rep['basic_target_cost_std']:.2f} | "
-            f"{rep['oracle_target_cost']:.2f} +- {rep['oracle_target_cost_std']:.2f} | {oc[-1]['steps']} |"
+            f"| {task.name} | {rep['n_demos']} ({mix}) | {basic} | {oracle} | {oc[-1]['steps']} |"
         )
 
 

@@ -40,17 +40,39 @@ log = logging.getLogger("benchmarks.transfer")
 TASKS = ("mountaincar-two-peaks", "reacher-two-targets")
 
 
-def run_one(task: str, seed: int, out: Path, *, budget: str, render: bool, extra: list[str]) -> Path:
+def run_one(
+    task: str, seed: int, out: Path, *, budget: str, render: bool, extra: list[str]
+) -> Path:
     data = out / f"{task}-seed{seed}"
-    cmd = [sys.executable, "-m", "server.cli", "train", "--task", task, "--emulator",
-           "--budget", budget, "--seed", str(seed), "--data-dir", str(data), *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli",
+        "train",
+        "--task",
+        task,
+        "--emulator",
+        "--budget",
+        budget,
+        "--seed",
+        str(seed),
+        "--data-dir",
+        str(data),
+        *extra,
+    ]
     if not render:
         cmd.append("--no-render")
     data.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with open(data / "train.log", "a") as logfile:
-        subprocess.run(cmd, check=True, cwd=ROOT, stdout=logfile, stderr=subprocess.STDOUT,
-                       env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")})
+        subprocess.run(
+            cmd,
+            check=True,
+            cwd=ROOT,
+            stdout=logfile,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")},
+        )
     log.info("%s seed %d done in %.0f s", task, seed, time.perf_counter() - start)
     return data
 
@@ -71,7 +93,9 @@ def random_policy_cost(task_name: str, n: int = 50) -> float:
     env = task.make_env()
     rng = np.random.default_rng(0)
     space = env.action_space
-    trajs = rollout(task, lambda obs: rng.uniform(space.low, space.high, (len(obs), space.shape[0])), n, rng)
+    trajs = rollout(
+        task, lambda obs: rng.uniform(space.low, space.high, (len(obs), space.shape[0])), n, rng
+    )
     return float(np.mean([t.target_cost for t in trajs]))
 
 
@@ -85,28 +109,61 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
     for i in range(n_ep):
         # A run that stopped early (rejection rate < epsilon) keeps its last policy.
         costs = np.array([r[min(i, len(r) - 1)]["evaluation"]["target_cost"] for r in runs])
-        sto = np.array([r[min(i, len(r) - 1)]["evaluation"]["target_cost_stochastic"] for r in runs])
+        sto = np.array(
+            [r[min(i, len(r) - 1)]["evaluation"]["target_cost_stochastic"] for r in runs]
+        )
         scores = (basic - costs) / (basic - oracle)
-        rows.append({
-            "episode": i + 1,
-            "score_mean": float(scores.mean()), "score_std": float(scores.std()),
-            "target_cost_mean": float(costs.mean()), "target_cost_std": float(costs.std()),
-            "stochastic_target_cost_mean": float(sto.mean()),
-            "rejection_rate_mean": float(np.mean([r[min(i, len(r) - 1)]["rejection_rate"] for r in runs])),
-            "verdicts_mean": float(np.mean([sum(e["candidates"] for e in r[: i + 1]) for r in runs])),
-            "seconds_mean": float(np.mean([
-                sum(r[i][k] for k in ("seconds_train", "seconds_sample", "seconds_render", "seconds_label"))
-                for r in runs if i < len(r)
-            ])),
-            "seconds_render_mean": float(np.mean([r[i]["seconds_render"] for r in runs if i < len(r)])),
-        })
+        rows.append(
+            {
+                "episode": i + 1,
+                "score_mean": float(scores.mean()),
+                "score_std": float(scores.std()),
+                "target_cost_mean": float(costs.mean()),
+                "target_cost_std": float(costs.std()),
+                "stochastic_target_cost_mean": float(sto.mean()),
+                "rejection_rate_mean": float(
+                    np.mean([r[min(i, len(r) - 1)]["rejection_rate"] for r in runs])
+                ),
+                "verdicts_mean": float(
+                    np.mean([sum(e["candidates"] for e in r[: i + 1]) for r in runs])
+                ),
+                "seconds_mean": float(
+                    np.mean(
+                        [
+                            sum(
+                                r[i][k]
+                                for k in (
+                                    "seconds_train",
+                                    "seconds_sample",
+                                    "seconds_render",
+                                    "seconds_label",
+                                )
+                            )
+                            for r in runs
+                            if i < len(r)
+                        ]
+                    )
+                ),
+                "seconds_render_mean": float(
+                    np.mean([r[i]["seconds_render"] for r in runs if i < len(r)])
+                ),
+            }
+        )
     steps = [b.first_episode_steps + b.episode_steps * i for i in range(n_ep)]
     reach = next((r["episode"] for r in rows if r["score_mean"] >= 0.9), None)
     return {
-        "task": task_name, "seeds": len(runs), "basic": basic, "basic_std": ref["basic_target_cost_std"],
-        "oracle": oracle, "oracle_std": ref["oracle_target_cost_std"], "oracle_curve": ref["oracle_curve"],
-        "random": random_policy_cost(task_name), "rows": rows, "steps": steps,
-        "episode_reaching_0.9": reach, "per_seed": [[e["evaluation"]["target_cost"] for e in r] for r in runs],
+        "task": task_name,
+        "seeds": len(runs),
+        "basic": basic,
+        "basic_std": ref["basic_target_cost_std"],
+        "oracle": oracle,
+        "oracle_std": ref["oracle_target_cost_std"],
+        "oracle_curve": ref["oracle_curve"],
+        "random": random_policy_cost(task_name),
+        "rows": rows,
+        "steps": steps,
+        "episode_reaching_0.9": reach,
+        "per_seed": [[e["evaluation"]["target_cost"] for e in r] for r in runs],
     }
 
 
@@ -130,13 +187,17 @@ def plot(summary: dict, path: Path) -> None:
         ax.axhline(-summary["basic"], color="grey", ls=":", label="basic expert")
         ax.axhline(-summary["random"], color="red", ls="-.", lw=0.8, label="random policy")
         ax.grid(alpha=0.3)
-    ax1.set_xlabel("episode (verdicts: %d per episode)" % (rows[0]["verdicts_mean"]))
+    ax1.set_xlabel(f"episode ({rows[0]['verdicts_mean']:.0f} verdicts per episode)")
     ax1.set_ylabel("target return (-C_tar), deterministic policy")
     ax1.set_title(summary["task"])
     ax1.legend(fontsize=7)
     curve = summary["oracle_curve"]
-    ax2.plot([p["steps"] for p in curve], [-p["cost"] for p in curve], color="green",
-             label="PPO on c_tar from random init")
+    ax2.plot(
+        [p["steps"] for p in curve],
+        [-p["cost"] for p in curve],
+        color="green",
+        label="PPO on c_tar from random init",
+    )
     ax2.plot(summary["steps"], mean, "o-", color="C0", label="Winnow (verdicts only)")
     ax2.set_xlabel("environment steps")
     ax2.set_title("against PPO from random init on the true target cost")
@@ -155,7 +216,8 @@ def table(summary: dict) -> str:
         f"random policy {summary['random']:.2f}. First episode with mean score >= 0.9: "
         f"{summary['episode_reaching_0.9']}.",
         "",
-        "| episode | transfer score (mean +- std) | target cost | stochastic target cost | rejection rate | verdicts used | wall s (render s) |",
+        "| episode | transfer score (mean +- std) | target cost | stochastic target cost "
+        "| rejection rate | verdicts used | wall s (render s) |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in summary["rows"]:
@@ -181,9 +243,19 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     jobs = [(t, s) for t in args.tasks for s in args.seeds]
     with ThreadPoolExecutor(args.parallel) as pool:
-        dirs = list(pool.map(
-            lambda job: run_one(job[0], job[1], args.out, budget=args.budget,
-                                render=not args.no_render, extra=args.extra), jobs))
+        dirs = list(
+            pool.map(
+                lambda job: run_one(
+                    job[0],
+                    job[1],
+                    args.out,
+                    budget=args.budget,
+                    render=not args.no_render,
+                    extra=args.extra,
+                ),
+                jobs,
+            )
+        )
     by_task: dict[str, list[list[dict]]] = {}
     for (task, _), data in zip(jobs, dirs, strict=True):
         by_task.setdefault(task, []).append(episodes(data))

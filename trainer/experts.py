@@ -109,7 +109,20 @@ def record_demos(
     discriminator that includes ``pi(a | s)`` cannot compare noiseless demonstrations with
     noisy samples without learning the noise instead of the task.
     """
-    return rollout(task, basic_expert(task, experts, n, noise_std=noise_std, rng=rng), n, rng)
+    if task.demo_mode is None:
+        return rollout(task, basic_expert(task, experts, n, noise_std=noise_std, rng=rng), n, rng)
+    # Modes follow the start state: record more than needed and keep as many of each mode.
+    pool = rollout(
+        task, basic_expert(task, experts, 3 * n, noise_std=noise_std, rng=rng), 3 * n, rng
+    )
+    by_mode: dict[int, list[Trajectory]] = {}
+    for traj in pool:
+        by_mode.setdefault(task.demo_mode(traj.obs[0]), []).append(traj)
+    per_mode = n // len(experts)
+    if len(by_mode) < len(experts) or min(len(v) for v in by_mode.values()) < per_mode:
+        raise RuntimeError(f"{task.name}: could not record {per_mode} demonstrations per mode")
+    chosen = [t for mode in sorted(by_mode) for t in by_mode[mode][:per_mode]]
+    return [chosen[i] for i in rng.permutation(len(chosen))]
 
 
 def basic_expert(

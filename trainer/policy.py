@@ -59,6 +59,10 @@ class PolicySettings:
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden widths of the policy and value networks."""
     bc_epochs_per_episode: int = 100
+    value_warmup_rounds: int = 0
+    """Rounds at the start of an episode in which PPO fits only the value function: the
+    reward has just changed (new selected set, new cost), and advantages from the old value
+    function would push the policy in arbitrary directions."""
     """Behaviour-cloning epochs on B_{i-1} at the start of every episode after the first."""
 
 
@@ -123,8 +127,10 @@ class LearnedReward(BaseCallback):
         settings: IRLSettings,
         reward_rms: RunningMeanStd,
         rng: np.random.Generator,
+        value_warmup_rounds: int = 0,
     ) -> None:
         super().__init__()
+        self.value_warmup_rounds = value_warmup_rounds
         self.cost = cost
         self.optimizer = optimizer
         self.selected = selected
@@ -173,6 +179,18 @@ class LearnedReward(BaseCallback):
         )
         std = float(torch.exp(self.model.policy.log_std).mean().item())
         self.rounds.append(RoundStats(disc, float(reward.mean()), float(cost.mean()), std))
+        # PPO's update follows this callback: freeze the actor while the critic catches up.
+        _set_actor_trainable(self.model, len(self.rounds) > self.value_warmup_rounds)
+
+    def _on_training_end(self) -> None:
+        _set_actor_trainable(self.model, True)
+
+
+def _set_actor_trainable(model: PPO, trainable: bool) -> None:
+    policy = model.policy
+    for module in (policy.mlp_extractor.policy_net, policy.action_net):
+        for param in module.parameters():
+            param.requires_grad_(trainable)
 
 
 def pretrain_bc(

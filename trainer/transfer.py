@@ -121,6 +121,7 @@ def train_policy(
     irl: IRLSettings,
     rng: np.random.Generator,
     bc_epochs: int = 0,
+    value_warmup_rounds: int = 0,
     progress=None,
 ) -> TrainStats:
     """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``.
@@ -137,6 +138,7 @@ def train_policy(
         settings=irl,
         reward_rms=learner.reward_rms,
         rng=rng,
+        value_warmup_rounds=value_warmup_rounds,
     )
     callbacks = [callback] if progress is None else [callback, progress]
     learner.model.learn(total_timesteps=steps, callback=callbacks, reset_num_timesteps=False)
