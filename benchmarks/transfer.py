@@ -44,6 +44,9 @@ def run_one(
     task: str, seed: int, out: Path, *, budget: str, render: bool, extra: list[str]
 ) -> Path:
     data = out / f"{task}-seed{seed}"
+    if _finished(data):
+        log.info("%s seed %d: finished earlier, reusing it", task, seed)
+        return data
     cmd = [
         sys.executable,
         "-m",
@@ -77,11 +80,21 @@ def run_one(
     return data
 
 
-def episodes(data: Path) -> list[dict]:
+def _finished(data: Path) -> bool:
+    if not (data / "winnow.db").exists():
+        return False
     with sqlite3.connect(data / "winnow.db") as db:
+        return db.execute("select count(*) from runs where state = 'done'").fetchone()[0] > 0
+
+
+def episodes(data: Path) -> list[dict]:
+    """Stats of the selected episodes of the data folder's (single) finished run."""
+    with sqlite3.connect(data / "winnow.db") as db:
+        run = db.execute("select max(id) from runs where state = 'done'").fetchone()[0]
         rows = db.execute(
-            'select stats from episodes where "index" > 0 and state = ? order by "index"',
-            ("selected",),
+            'select stats from episodes where run_id = ? and "index" > 0 and state = ? '
+            'order by "index"',
+            (run, "selected"),
         ).fetchall()
     return [json.loads(r[0]) for r in rows]
 

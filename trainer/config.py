@@ -67,8 +67,10 @@ class TransferConfig:
     """Seeds everything, once, at the entry point."""
     budget: str = "default"
     """Budget preset: smoke, default or paper."""
-    beta: float = 0.2
-    """Fraction of the rejected candidates put back into the selected set at random."""
+    beta: float = 0.0
+    """Fraction of the rejected candidates put back into the selected set at random (0 by
+    default: once the policy stops visiting them, put-back trajectories are the states D
+    finds most 'selected', and it pulls the policy back to them)."""
     epsilon: float = 0.1
     """Stop once the rejection rate of an episode falls below this."""
     render: bool = True

@@ -29,6 +29,9 @@ class IRLSettings:
 
     hidden: tuple[int, ...] = (64, 64)
     """Hidden layer widths of the cost network."""
+    state_only: bool = False
+    """Cost of the state alone, c_theta(s); D still compares state-action pairs through
+    pi(a | s). Keeps a learned cost from rewarding large actions for their own sake."""
     learning_rate: float = 1e-3
     """Adam learning rate of the cost network."""
     updates_per_round: int = 16
@@ -58,12 +61,14 @@ class CostNet(nn.Module):
         *,
         mean: np.ndarray,
         std: np.ndarray,
+        state_only: bool = False,
     ) -> None:
         super().__init__()
+        self.state_only = state_only
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
         layers: list[nn.Module] = []
-        width = obs_dim + act_dim
+        width = obs_dim if state_only else obs_dim + act_dim
         for h in hidden:
             layers += [nn.Linear(width, h), nn.Tanh()]
             width = h
@@ -72,12 +77,29 @@ class CostNet(nn.Module):
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         x = (torch.cat([obs, actions], dim=-1) - self.mean) / self.std
+        if self.state_only:
+            x = x[..., : x.shape[-1] - actions.shape[-1]]
         return self.mlp(x).squeeze(-1)
 
     @classmethod
-    def for_data(cls, obs: np.ndarray, actions: np.ndarray, hidden: tuple[int, ...]) -> CostNet:
+    def for_data(
+        cls,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        hidden: tuple[int, ...],
+        *,
+        state_only: bool = False,
+    ) -> CostNet:
+        """A fresh net whose input standardization uses these pairs' statistics."""
         x = np.concatenate([obs, actions], axis=1)
-        return cls(obs.shape[1], actions.shape[1], hidden, mean=x.mean(0), std=x.std(0))
+        return cls(
+            obs.shape[1],
+            actions.shape[1],
+            hidden,
+            mean=x.mean(0),
+            std=x.std(0),
+            state_only=state_only,
+        )
 
     def numpy_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         with torch.no_grad():

@@ -62,7 +62,9 @@ class Learner:
         demo_pairs = pairs(demos)
         if bc_epochs:
             pretrain_bc(model, demo_pairs, epochs=bc_epochs, rng=rng)
-        cost = CostNet.for_data(demo_pairs.obs, demo_pairs.actions, irl.hidden)
+        cost = CostNet.for_data(
+            demo_pairs.obs, demo_pairs.actions, irl.hidden, state_only=irl.state_only
+        )
         return cls(model, cost, make_optimizer(cost, irl), RunningMeanStd(shape=()))
 
     def save(self, directory: Path) -> None:
@@ -89,7 +91,12 @@ class Learner:
         width = state["obs_dim"]
         act_dim = int(np.prod(env.action_space.shape))
         cost = CostNet(
-            width - act_dim, act_dim, irl.hidden, mean=np.zeros(width), std=np.ones(width)
+            width - act_dim,
+            act_dim,
+            irl.hidden,
+            mean=np.zeros(width),
+            std=np.ones(width),
+            state_only=irl.state_only,
         )
         cost.load_state_dict(state["cost"])
         optimizer = make_optimizer(cost, irl)

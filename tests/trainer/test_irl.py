@@ -71,3 +71,15 @@ def test_trained_discriminator_recovers_density_ratio():
         learned = cost(torch.zeros_like(grid), grid)
     assert torch.max(torch.abs(learned + _normal_log_pdf(grid, 1.0, 0.5).squeeze(-1))) < 0.25
     assert stats.accuracy > 0.6
+
+
+def test_state_only_cost_ignores_actions():
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(64, 3)).astype(np.float32)
+    acts = rng.normal(size=(64, 2)).astype(np.float32)
+    cost = CostNet.for_data(obs, acts, (16,), state_only=True)
+    a = cost.numpy_cost(obs, acts)
+    b = cost.numpy_cost(obs, rng.normal(size=(64, 2)).astype(np.float32))
+    np.testing.assert_allclose(a, b)
+    full = CostNet.for_data(obs, acts, (16,))
+    assert not np.allclose(full.numpy_cost(obs, acts), full.numpy_cost(obs, -acts))

@@ -37,7 +37,7 @@ def _labeler(factory, seed=0):
 
 @pytest.mark.parametrize("task", [TASK, "reacher-two-targets"])
 def test_smoke_run_fills_the_store(factory, data_dir, task):
-    run = resume_or_create(factory, _config(task), data_dir)
+    run = resume_or_create(factory, _config(task, beta=0.2), data_dir)
     stats = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
     assert [s.episode for s in stats] == [1, 2]
     with factory.begin() as session:
