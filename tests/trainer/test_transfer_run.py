@@ -180,6 +180,23 @@ def test_candidates_are_offered_with_their_clips(factory, data_dir):
                 assert clip.read_bytes()[4:8] == b"ftyp"
                 assert (data_dir / run.artifacts_dir / c.poster_path).stat().st_size > 500
 
+    # `winnow render` re-renders an episode from stored qpos, here at another size.
+    import imageio.v3 as iio
+
+    from trainer.clips import rerender_episode
+    from trainer.render import RenderSettings
+
+    assert (
+        rerender_episode(factory, data_dir, run.id, 1, settings=RenderSettings(width=96, height=64))
+        == 8
+    )
+    with factory.begin() as session:
+        first = list_candidates(session, list_episodes(session, run.id)[1].id)[0]
+    props = iio.improps(data_dir / run.artifacts_dir / first.poster_path)
+    assert props.shape[:2] == (64, 96)
+    with pytest.raises(LookupError, match="no episode 7"):
+        rerender_episode(factory, data_dir, run.id, 7)
+
 
 def test_same_seed_same_run(tmp_path):
     """Seeding happens once at the entry point: two runs with one seed give the same batch."""
