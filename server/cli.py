@@ -1,4 +1,4 @@
-"""The `winnow` command line: tasks | demos | train."""
+"""The `winnow` command line: tasks | demos | train | serve | token."""
 
 from __future__ import annotations
 
@@ -123,6 +123,7 @@ def cmd_train(args: argparse.Namespace) -> None:
             render=not args.no_render,
             emulator=emulator,
         )
+        config = config.with_overrides(args.set or [])
     except ValueError as exc:
         raise CliError(str(exc)) from None
     import numpy as np
@@ -137,6 +138,106 @@ def cmd_train(args: argparse.Namespace) -> None:
     table, plot = run_report(factory, run.id, data_dir)
     print(table)
     print(f"plot: {plot}")
+
+
+def _serve_settings(args: argparse.Namespace):
+    from pydantic import ValidationError
+
+    from server.settings import Settings
+
+    given = {
+        "data_dir": args.data_dir,
+        "host": args.host,
+        "port": args.port,
+        "task": args.task,
+        "budget": args.budget,
+        "render": False if args.no_render else None,
+        "worker": False if args.no_worker else None,
+    }
+    try:  # flags win over WINNOW_* variables, which win over the defaults
+        return Settings(**{k: v for k, v in given.items() if v is not None})
+    except ValidationError as exc:
+        raise CliError(str(exc).splitlines()[-1]) from None
+
+
+def cmd_serve(args: argparse.Namespace) -> None:
+    import uvicorn
+
+    from server.app import create_app
+    from server.auth import ensure_admin, login_url
+    from trainer.run import open_store
+
+    settings = _serve_settings(args)
+    task = _task(settings.task)
+    if settings.budget not in _budgets():
+        raise CliError(f"unknown budget {settings.budget!r}; choose one of {', '.join(_budgets())}")
+    _writable_dir(settings.data_dir)
+    factory = open_store(settings.data_dir, settings.database_url)
+    token = ensure_admin(factory)
+    factory.kw["bind"].dispose()
+    print(f"Winnow on {settings.base_url} (data in {settings.data_dir}, task {task.name})")
+    if token is not None:
+        link = login_url(settings.base_url, token)
+        print(f"Open this link to sign in as admin (shown once):\n    {link}")
+    else:
+        print(
+            "For a new admin link (the old one stops working): "
+            f"winnow token --admin --data-dir {settings.data_dir}"
+        )
+    sys.stdout.flush()
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        log_level="info" if args.verbose else "warning",
+        timeout_graceful_shutdown=10,
+    )
+
+
+def cmd_token(args: argparse.Namespace) -> None:
+    from server.auth import login_url, mint_admin_token
+    from server.settings import Settings
+    from trainer.run import open_store
+
+    if not args.admin:
+        raise CliError("labeler tokens are made by an admin: POST /api/labelers (see README)")
+    settings = Settings(data_dir=Path(args.data_dir), port=args.port)
+    factory = open_store(_writable_dir(settings.data_dir), settings.database_url)
+    token = mint_admin_token(factory)
+    print(login_url(settings.base_url, token))
+
+
+def cmd_worker(args: argparse.Namespace) -> None:
+    import signal
+    import time
+
+    from server.supervisor import WorkerSupervisor
+    from trainer.store import make_engine, session_factory, sqlite_url
+
+    data_dir = _writable_dir(Path(args.data_dir))
+    engine = make_engine(args.database_url or sqlite_url(data_dir))
+
+    def on_sigterm(signum, frame):  # `docker stop`: stop the worker like Ctrl-C does
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    supervisor = WorkerSupervisor(
+        session_factory(engine, read_only=True),
+        data_dir=data_dir,
+        database_url=args.database_url,
+        poll_s=args.poll,
+    )
+    print(f"winnow worker: working on the runs in {data_dir}", flush=True)
+    with supervisor:
+        while True:
+            supervisor.poll()
+            time.sleep(args.poll)
+
+
+def _budgets() -> list[str]:
+    from trainer.config import BUDGETS
+
+    return sorted(BUDGETS)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -159,7 +260,9 @@ def build_parser() -> argparse.ArgumentParser:
     demos.add_argument("--n-demos", type=int, default=50, help="demonstrations to record")
     demos.add_argument("--out", help="output folder (default: the task's shipped folder)")
     demos.add_argument(
-        "--reuse-experts", action="store_true", help="keep the mode experts; retrain the oracle, re-record demos"
+        "--reuse-experts",
+        action="store_true",
+        help="keep the mode experts; retrain the oracle, re-record demos",
     )
     demos.set_defaults(func=cmd_demos)
 
@@ -171,14 +274,42 @@ def build_parser() -> argparse.ArgumentParser:
         "--data-dir", default="winnow-data", help="folder of the store and artifacts"
     )
     train.add_argument("--seed", type=int, default=0, help=cfg["seed"])
-    train.add_argument("--beta", type=float, default=0.2, help=cfg["beta"])
+    train.add_argument("--beta", type=float, default=0.0, help=cfg["beta"])
     train.add_argument("--epsilon", type=float, default=0.1, help=cfg["epsilon"])
     train.add_argument("--no-render", action="store_true", help="skip clips (emulator only)")
     train.add_argument("--temperature", type=float, help=emu["temperature"] + " (task default)")
     train.add_argument("--mistake-rate", type=float, default=0.0, help=emu["mistake_rate"])
     train.add_argument("--skip-rate", type=float, default=0.0, help=emu["skip_rate"])
     train.add_argument("--myopic-discount", type=float, default=1.0, help=emu["myopic_discount"])
+    train.add_argument(
+        "--set",
+        action="append",
+        metavar="SECTION.FIELD=VALUE",
+        help="override a learner setting, e.g. policy.log_std_init=-2 or irl.grad_penalty=1",
+    )
     train.set_defaults(func=cmd_train)
+
+    serve = sub.add_parser("serve", help="the labeling server, its REST API and the worker")
+    serve.add_argument("--task", help="task of the run started if the store has none of it")
+    serve.add_argument("--budget", choices=sorted(BUDGETS), help=cfg["budget"])
+    serve.add_argument("--data-dir", help="folder of the store and artifacts (winnow-data)")
+    serve.add_argument("--host", help="address to listen on (127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port to listen on (8000)")
+    serve.add_argument("--no-render", action="store_true", help="no clips for the new run")
+    serve.add_argument("--no-worker", action="store_true", help="the worker runs elsewhere")
+    serve.set_defaults(func=cmd_serve)
+
+    worker = sub.add_parser("worker", help="run the worker for the store's runs (no server)")
+    worker.add_argument("--data-dir", default="winnow-data", help="folder of the store")
+    worker.add_argument("--database-url", help="SQLAlchemy URL (default: SQLite in --data-dir)")
+    worker.add_argument("--poll", type=float, default=0.5, help="seconds between looks")
+    worker.set_defaults(func=cmd_worker)
+
+    token = sub.add_parser("token", help="print a new admin sign-in link")
+    token.add_argument("--admin", action="store_true", help="a new token for the admin")
+    token.add_argument("--data-dir", default="winnow-data", help="folder of the store")
+    token.add_argument("--port", type=int, default=8000, help="port in the printed link")
+    token.set_defaults(func=cmd_token)
     return parser
 
 

@@ -169,6 +169,9 @@ class CandidateRow(Base):
         CheckConstraint('"index" >= 0', name="index_non_negative"),
         CheckConstraint("length >= 0", name="length_non_negative"),
         CheckConstraint("traj_path <> ''", name="traj_path_not_empty"),
+        # Ids of a thrown-away batch are never reused (SQLite reuses the highest rowid
+        # otherwise), so a late verdict on one cannot land on a candidate of the redone batch.
+        {"sqlite_autoincrement": True},
     )
 
 
@@ -232,3 +235,45 @@ class SelectionRow(Base):
     )
 
     __table_args__ = (UniqueConstraint("episode_id", "candidate_id"),)
+
+
+class RunGrantRow(Base):
+    """A labeler may see and judge the candidates of a run (admins see every run)."""
+
+    __tablename__ = "run_grants"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    labeler_id: Mapped[int] = mapped_column(ForeignKey("labelers.id", ondelete="CASCADE"))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    __table_args__ = (UniqueConstraint("run_id", "labeler_id"),)
+
+
+class RunLabelingRow(Base):
+    """How people label a run: how many labelers each candidate needs before it is judged.
+
+    A table of its own, so that a store made before it existed gains it without a migration;
+    a run without a row needs one labeler per candidate.
+    """
+
+    __tablename__ = "run_labeling"
+
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True)
+    labelers_per_candidate: Mapped[int] = mapped_column(Integer)
+
+    __table_args__ = (
+        CheckConstraint("labelers_per_candidate >= 1", name="labelers_per_candidate_positive"),
+    )
+
+
+class EpisodeClosureRow(Base):
+    """An admin closed an episode: the worker goes on with the verdicts it has."""
+
+    __tablename__ = "episode_closures"
+
+    episode_id: Mapped[int] = mapped_column(
+        ForeignKey("episodes.id", ondelete="CASCADE"), primary_key=True
+    )
+    closed_by: Mapped[int | None] = mapped_column(ForeignKey("labelers.id", ondelete="SET NULL"))
+    closed_at: Mapped[datetime] = mapped_column(default=utcnow)
