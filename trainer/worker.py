@@ -34,6 +34,7 @@ from trainer.store import (
     get_episode,
     get_run,
     last_selected_episode,
+    list_candidates,
     record_selection,
     selected_candidates,
     set_episode_state,
@@ -137,13 +138,26 @@ class TransferWorker:
         self.artifacts = data_dir / run.artifacts_dir
 
     def run_all(self) -> list[EpisodeStats]:
-        """Run from the last selected episode to the stop rule; returns the new episodes' stats."""
+        """Run from the last selected episode to the stop rule; returns the new episodes' stats.
+
+        Returns early, leaving the run's state alone, when the run is paused or stopped in the
+        store between episodes.
+        """
         budget = self.config.budget_settings
         with self.factory.begin() as session:
             set_run_state(session, self.run_id, RunState.RUNNING)
         last = self._ensure_demos()
-        if last.index == 0:
-            rng = _seed_episode(self.config.seed, 0)
+        done: list[EpisodeStats] = []
+        finished = last.index > 0 and last.stats["rejection_rate"] < self.config.epsilon
+        index = last.index + 1
+        pending = self._published_episode(index)
+        if pending is not None:  # its batch is out: keep the verdicts given so far
+            log.info("run %d: resuming episode %d at its verdicts", self.run_id, index)
+            learner = self._load(pending.checkpoint_path, index)
+            done.append(self._finish_episode(pending, learner))
+            finished = done[-1].rejection_rate < self.config.epsilon
+            index += 1
+        elif last.index == 0:
             learner = Learner.fresh(
                 self.task,
                 [t for t, _ in self._selected(last)],
@@ -151,21 +165,14 @@ class TransferWorker:
                 irl=self.config.irl,
                 bc_epochs=budget.bc_epochs,
                 seed=self.config.seed,
-                rng=rng,
+                rng=_seed_episode(self.config.seed, 0),
             )
         else:
             log.info("run %d: resuming after episode %d", self.run_id, last.index)
-            learner = Learner.load(
-                self.data_dir / last.checkpoint_path,
-                self.task,
-                policy=self.config.policy,
-                irl=self.config.irl,
-                seed=self.config.seed + last.index,
-            )
-        done: list[EpisodeStats] = []
-        finished = last.index > 0 and last.stats["rejection_rate"] < self.config.epsilon
-        index = last.index + 1
+            learner = self._load(last.checkpoint_path, last.index)
         while not finished and index <= budget.max_episodes:
+            if self._interrupted():
+                return done
             stats = self.run_episode(index, learner)
             done.append(stats)
             finished = stats.rejection_rate < self.config.epsilon
@@ -176,6 +183,14 @@ class TransferWorker:
 
     def run_episode(self, index: int, learner: Learner) -> EpisodeStats:
         """One episode of Algorithm 1, every step recorded in the store."""
+        return self._finish_episode(self._publish_batch(index, learner), learner)
+
+    def _publish_batch(self, index: int, learner: Learner) -> EpisodeRecord:
+        """Steps 1-2: train, sample K candidates, render them, offer the batch for verdicts.
+
+        The trained learner is checkpointed before the batch is offered, so that a restart
+        while verdicts come in resumes at the verdicts instead of throwing them away.
+        """
         budget = self.config.budget_settings
         rng = _seed_episode(self.config.seed, index)
         episode = self._begin_episode(index)
@@ -191,6 +206,7 @@ class TransferWorker:
             irl=self.config.irl,
             rng=rng,
             bc_epochs=0 if index == 1 else self.config.policy.bc_epochs_per_episode,
+            value_warmup_rounds=self.config.policy.value_warmup_rounds,
             progress=_StepProgress(self.progress, phase, steps),
         )
         t1 = time.perf_counter()
@@ -198,6 +214,8 @@ class TransferWorker:
         candidates = sample_candidates(self.task, learner, budget.candidates, rng)
         episode_dir = self.artifacts / "episodes" / str(index)
         creates = self._save_candidates(episode_dir, candidates)
+        checkpoint = self.artifacts / "checkpoints" / str(index)
+        learner.save(checkpoint)
         t2 = time.perf_counter()
         with self.factory.begin() as session:
             set_episode_state(session, episode.id, EpisodeState.RENDERING)
@@ -205,10 +223,32 @@ class TransferWorker:
             self.progress(f"episode {index}: rendering", 0, len(candidates))
             creates = self._render(episode_dir, candidates, creates)
         t3 = time.perf_counter()
+        partial = {
+            "train": dataclasses.asdict(train),
+            "seconds_train": t1 - t0,
+            "seconds_sample": t2 - t1,
+            "seconds_render": t3 - t2,
+        }
         with self.factory.begin() as session:  # the batch appears whole or not at all
-            records = add_candidates(session, episode.id, creates)
-            set_episode_state(session, episode.id, EpisodeState.AWAITING_VERDICTS)
+            add_candidates(session, episode.id, creates)
+            return set_episode_state(
+                session,
+                episode.id,
+                EpisodeState.AWAITING_VERDICTS,
+                stats=partial,
+                checkpoint_path=str(checkpoint.relative_to(self.data_dir)),
+            )
+
+    def _finish_episode(self, episode: EpisodeRecord, learner: Learner) -> EpisodeStats:
+        """Steps 3-4: wait for the verdicts, select ``B_i``, evaluate, close the episode."""
+        budget = self.config.budget_settings
+        index = episode.index
+        rng = np.random.default_rng([self.config.seed, index, 1])
+        with self.factory.begin() as session:
+            records = list_candidates(session, episode.id)
+        candidates = [Trajectory.load(str(self.artifacts / r.traj_path)) for r in records]
         self.progress(f"episode {index}: awaiting verdicts", 0, len(records))
+        t3 = time.perf_counter()
         self.labeler.label(episode.id, list(zip(records, candidates, strict=True)))
         t4 = time.perf_counter()
         with self.factory.begin() as session:
@@ -217,11 +257,10 @@ class TransferWorker:
             [aggregate(given.get(r.id, {})) for r in records], beta=self.config.beta, rng=rng
         )
         evaluation = evaluate(self.task, learner, budget.eval_episodes, rng)
-        checkpoint = self.artifacts / "checkpoints" / str(index)
-        learner.save(checkpoint)
+        partial = episode.stats or {}
         stats = EpisodeStats(
             episode=index,
-            train=train,
+            train=TrainStats(**partial["train"]),
             evaluation=evaluation,
             candidates=len(records),
             accepted=len(selection.accepted),
@@ -231,29 +270,47 @@ class TransferWorker:
             rejection_rate=selection.rejection_rate(len(records)),
             candidate_target_cost=float(np.mean([c.target_cost for c in candidates])),
             cost_correlation=cost_correlation(candidates),
-            seconds_train=t1 - t0,
-            seconds_sample=t2 - t1,
-            seconds_render=t3 - t2,
+            seconds_train=partial["seconds_train"],
+            seconds_sample=partial["seconds_sample"],
+            seconds_render=partial["seconds_render"],
             seconds_label=t4 - t3,
         )
         with self.factory.begin() as session:
             record_selection(session, episode.id, _members(records, selection))
-            set_episode_state(
-                session,
-                episode.id,
-                EpisodeState.SELECTED,
-                stats=stats.to_dict(),
-                checkpoint_path=str(checkpoint.relative_to(self.data_dir)),
-            )
+            set_episode_state(session, episode.id, EpisodeState.SELECTED, stats=stats.to_dict())
         log.info(
             "episode %d: target cost %.3f, rejected %d/%d, D acc %.2f",
             index,
             evaluation.target_cost,
             stats.rejected,
             stats.candidates,
-            train.discriminator_accuracy,
+            stats.train.discriminator_accuracy,
         )
         return stats
+
+    def _published_episode(self, index: int) -> EpisodeRecord | None:
+        """Episode ``index`` if its batch is out for verdicts (with its trained checkpoint)."""
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, index)
+        if episode is None or episode.state is not EpisodeState.AWAITING_VERDICTS:
+            return None
+        if not episode.checkpoint_path or not (self.data_dir / episode.checkpoint_path).exists():
+            return None
+        return episode
+
+    def _load(self, checkpoint_path: str, index: int) -> Learner:
+        return Learner.load(
+            self.data_dir / checkpoint_path,
+            self.task,
+            policy=self.config.policy,
+            irl=self.config.irl,
+            seed=self.config.seed + index,
+        )
+
+    def _interrupted(self) -> bool:
+        with self.factory.begin() as session:
+            run = get_run(session, self.run_id)
+        return run is not None and run.state in (RunState.PAUSED, RunState.STOPPED)
 
     def _ensure_demos(self) -> EpisodeRecord:
         """Episode 0 holds ``B_0``, the shipped demonstrations, all selected."""

@@ -159,9 +159,9 @@ def test_serve_runs_a_human_labelled_run_to_done_across_a_restart(tmp_path):
             stop=lambda run, eps: len(eps) == 3 and eps[2]["state"] == "awaiting_verdicts",
         )  # fmt: skip
         assert len(judged) == 1
-        # Episode 2's batch was out when the server stopped; the worker redoes the episode on
-        # restart (its batch and any verdicts on it are thrown away), so leave that batch alone.
-        stale = [
+        # Episode 2's batch is out when the server stops; after the restart the worker waits
+        # for verdicts on that same batch (nothing given or offered is thrown away).
+        out = [
             c["id"]
             for c in client.get(f"/api/episodes/{_last_episode(client, run_id)}/candidates").json()
         ]
@@ -171,15 +171,17 @@ def test_serve_runs_a_human_labelled_run_to_done_across_a_restart(tmp_path):
         assert [r["state"] for r in runs] == ["stopped", "running"]
         state = _label_until(
             client, emulator, run_id, judged, deadline,
-            stop=lambda run, eps: run["state"] in ("done", "failed"), skip=stale,
+            stop=lambda run, eps: run["state"] in ("done", "failed"),
         )  # fmt: skip
         log = (data_dir / "logs" / f"worker-run-{run_id}.log").read_text()
         assert state == "done", log[-3000:]
-        assert "resuming after episode 1" in log
+        assert "resuming episode 2 at its verdicts" in log
         assert len(judged) == 2 and all(n > 0 for n in judged)
         episodes = client.get(f"/api/runs/{run_id}/episodes").json()
         assert [e["state"] for e in episodes] == ["selected"] * 3
         assert all(e["labeling"]["complete"] for e in episodes[1:])
+        kept = [c["id"] for c in client.get(f"/api/episodes/{episodes[2]['id']}/candidates").json()]
+        assert kept == out
         rows = client.get(f"/api/runs/{run_id}/export/verdicts.jsonl").text.splitlines()
         assert len(rows) == sum(judged)
         client.close()

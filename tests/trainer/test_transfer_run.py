@@ -71,7 +71,7 @@ class _Crash(Exception):
 
 
 class _CrashingLabeler:
-    """Gives verdicts in episode 1, then dies in the middle of episode 2's labeling."""
+    """Judges episode 1, then dies half-way through episode 2's batch."""
 
     def __init__(self, inner):
         self.inner, self.calls = inner, 0
@@ -79,8 +79,21 @@ class _CrashingLabeler:
     def label(self, episode_id, batch):
         self.calls += 1
         if self.calls == 2:
+            self.inner.label(episode_id, batch[:3])
             raise _Crash
         self.inner.label(episode_id, batch)
+
+
+class _RestLabeler:
+    """Judges only the candidates that have no verdict yet (as people coming back would)."""
+
+    def __init__(self, inner, factory):
+        self.inner, self.factory = inner, factory
+
+    def label(self, episode_id, batch):
+        with self.factory.begin() as session:
+            given = effective_verdicts(session, episode_id)
+        self.inner.label(episode_id, [(c, t) for c, t in batch if c.id not in given])
 
 
 def test_interrupted_run_resumes_from_last_completed_episode(factory, data_dir):
@@ -97,19 +110,25 @@ def test_interrupted_run_resumes_from_last_completed_episode(factory, data_dir):
         2: EpisodeState.AWAITING_VERDICTS,
     }
     with factory.begin() as session:
-        first = {
-            c.traj_path for c in list_candidates(session, list_episodes(session, run.id)[1].id)
-        }
+        episodes = list_episodes(session, run.id)
+        first = {c.traj_path for c in list_candidates(session, episodes[1].id)}
+        batch = [c.id for c in list_candidates(session, episodes[2].id)]
+        given = effective_verdicts(session, episodes[2].id)
+    assert len(given) == 3  # acknowledged before the crash
 
     again = resume_or_create(factory, _config(seed=3), data_dir)
     assert again.id == run.id
-    stats = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
+    labeler = _RestLabeler(_labeler(factory), factory)
+    stats = TransferWorker(factory, run.id, labeler, data_dir=data_dir).run_all()
     assert [s.episode for s in stats] == [2]  # episode 1 was not redone
     with factory.begin() as session:
         episodes = list_episodes(session, run.id)
         assert [e.state for e in episodes] == [EpisodeState.SELECTED] * 3
         assert {c.traj_path for c in list_candidates(session, episodes[1].id)} == first
-        assert len(list_candidates(session, episodes[2].id)) == 8  # exactly one batch
+        # the same single batch, its early verdicts kept, the rest added
+        assert [c.id for c in list_candidates(session, episodes[2].id)] == batch
+        after = effective_verdicts(session, episodes[2].id)
+        assert len(after) == 8 and all(after[c] == v for c, v in given.items())
 
 
 def test_killed_cli_run_resumes(data_dir):
@@ -137,10 +156,14 @@ def test_killed_cli_run_resumes(data_dir):
     try:
         while time.monotonic() < deadline:
             if db.exists():
-                with sqlite3.connect(db) as conn:
-                    row = conn.execute(
-                        "select count(*) from episodes where \"index\" = 1 and state = 'selected'"
-                    ).fetchone()
+                try:
+                    with sqlite3.connect(db) as conn:
+                        row = conn.execute(
+                            'select count(*) from episodes where "index" = 1 '
+                            "and state = 'selected'"
+                        ).fetchone()
+                except sqlite3.OperationalError:  # the tables are not there yet
+                    row = (0,)
                 if row[0]:
                     break
             time.sleep(0.05)
@@ -228,3 +251,22 @@ def test_config_overrides():
     for bad in ("policy.nope=1", "render=1", "irl.grad_penalty=abc"):
         with pytest.raises(ValueError, match="--set"):
             _config().with_overrides([bad])
+
+
+def test_pause_between_episodes_is_respected(factory, data_dir):
+    """A run paused in the store (by an admin) stops after the episode at hand, not done."""
+    from trainer.store import get_run, set_run_state
+
+    run = resume_or_create(factory, _config(seed=4), data_dir)
+    inner = _labeler(factory)
+
+    class _PausingLabeler:
+        def label(self, episode_id, batch):
+            inner.label(episode_id, batch)
+            with factory.begin() as session:
+                set_run_state(session, run.id, RunState.PAUSED)
+
+    stats = TransferWorker(factory, run.id, _PausingLabeler(), data_dir=data_dir).run_all()
+    assert [s.episode for s in stats] == [1]
+    with factory.begin() as session:
+        assert get_run(session, run.id).state is RunState.PAUSED
