@@ -23,7 +23,17 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from server.auth import COOKIE_NAME, authenticate
 from server.deps import SerialWriter, get_principal, lookup
-from server.routes import candidates, episodes, export, health, labelers, runs, verdicts
+from server.routes import (
+    candidates,
+    episodes,
+    export,
+    health,
+    labelers,
+    replay,
+    runs,
+    verdicts,
+)
+from server.routes.replay import replay_loader
 from server.settings import Settings
 from server.supervisor import WorkerSupervisor
 from trainer.store import list_runs, make_engine, session_factory
@@ -131,9 +141,22 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     )
     task = asyncio.create_task(supervisor.serve()) if settings.worker else None
     app.state.supervisor = supervisor
+    app.state.replay = None
+    if settings.replay:
+        from server.replay import ReplayServer
+
+        viewer = ReplayServer(
+            host=settings.replay_host,
+            port=settings.replay_port,
+            load_candidate=replay_loader(app.state.reader, settings.data_dir),
+        )
+        await asyncio.to_thread(viewer.__enter__)
+        app.state.replay = viewer
     try:
         yield
     finally:
+        if app.state.replay is not None:
+            await asyncio.to_thread(app.state.replay.close)
         if task is not None:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -156,7 +179,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         openapi_url=None,
     )
     app.state.settings = settings
-    for router in (health, runs, episodes, candidates, verdicts, labelers, export):
+    for router in (health, runs, episodes, candidates, verdicts, labelers, export, replay):
         app.include_router(router.router)
     _add_pages(app)
     if settings.cors_origins:  # closed unless origins are named

@@ -160,6 +160,27 @@ def _serve_settings(args: argparse.Namespace):
         raise CliError(str(exc).splitlines()[-1]) from None
 
 
+def cmd_render(args: argparse.Namespace) -> None:
+    from trainer.clips import rerender_episode
+    from trainer.render import RenderSettings
+    from trainer.run import open_store
+
+    data_dir = Path(args.data_dir)
+    if not (data_dir / "winnow.db").exists():
+        raise CliError(f"no store in {data_dir}: pass the --data-dir of the run")
+    try:
+        settings = RenderSettings(width=args.width, height=args.height, fps=args.fps)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        count = rerender_episode(
+            open_store(data_dir), data_dir, args.run, args.episode, settings=settings
+        )
+    except LookupError as exc:
+        raise CliError(f"{exc.args[0]} in {data_dir}") from None
+    print(f"rendered {count} clips of run {args.run}, episode {args.episode}")
+
+
 def cmd_serve(args: argparse.Namespace) -> None:
     import uvicorn
 
@@ -288,6 +309,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a learner setting, e.g. policy.log_std_init=-2 or irl.grad_penalty=1",
     )
     train.set_defaults(func=cmd_train)
+
+    render = sub.add_parser("render", help="render an episode's clips again from stored qpos")
+    render.add_argument("--run", type=int, required=True, help="run id")
+    render.add_argument("--episode", type=int, required=True, help="episode index")
+    render.add_argument("--data-dir", default="winnow-data", help="folder of the store")
+    render.add_argument("--width", type=int, default=240, help="frame width in pixels (even)")
+    render.add_argument("--height", type=int, default=240, help="frame height in pixels (even)")
+    render.add_argument("--fps", type=int, default=30, help="clip frame rate")
+    render.set_defaults(func=cmd_render)
 
     serve = sub.add_parser("serve", help="the labeling server, its REST API and the worker")
     serve.add_argument("--task", help="task of the run started if the store has none of it")

@@ -35,6 +35,12 @@ class Settings(BaseSettings):
     """Start and supervise the worker process (off when it runs elsewhere)."""
     worker_poll_s: float = Field(default=0.5, gt=0)
     """Seconds between the supervisor's and the worker's looks at the store."""
+    replay: bool = True
+    """Serve the viser 3D replay of candidates."""
+    replay_host: str = "127.0.0.1"
+    """Address of the 3D replay (loopback by default)."""
+    replay_port: int = Field(default=8081, ge=0, le=65535)
+    """Port of the 3D replay (viser moves to the next free one if it is taken)."""
     max_body_bytes: int = Field(default=MIB, gt=0)
     """Largest request body accepted; bigger ones get 413."""
     cors_origins: list[str] = []

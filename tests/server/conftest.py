@@ -38,7 +38,7 @@ class Batch:
 
 @pytest.fixture
 def settings(data_dir):
-    return Settings(data_dir=data_dir, worker=False, default_run=False)
+    return Settings(data_dir=data_dir, worker=False, default_run=False, replay=False)
 
 
 @pytest.fixture

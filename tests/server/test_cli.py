@@ -53,3 +53,39 @@ def test_tasks_lists_shipped_tasks(capsys):
     assert code == 0
     assert "mountaincar-two-peaks" in out and "reacher-two-targets" in out
     assert "demos shipped" in out
+
+
+def test_render_without_a_store_says_which_folder(capsys, tmp_path):
+    code, _, err = _run(
+        capsys, "render", "--run", "1", "--episode", "1", "--data-dir", str(tmp_path)
+    )
+    assert code == 2 and "no store in" in err and "--data-dir" in err
+
+
+def test_render_odd_width_is_refused(capsys, tmp_path):
+    from trainer.run import open_store
+
+    open_store(tmp_path)
+    code, _, err = _run(
+        capsys,
+        "render",
+        "--run",
+        "1",
+        "--episode",
+        "1",
+        "--data-dir",
+        str(tmp_path),
+        "--width",
+        "101",
+    )
+    assert code == 2 and "even" in err
+
+
+def test_render_unknown_run(capsys, tmp_path):
+    from trainer.run import open_store
+
+    open_store(tmp_path)
+    code, _, err = _run(
+        capsys, "render", "--run", "4", "--episode", "1", "--data-dir", str(tmp_path)
+    )
+    assert code == 2 and "no run 4" in err
