@@ -1,11 +1,12 @@
 # Winnow: set up a fresh machine, run the main job, run the tests.
-#   make train   set up (once) and run transfer on the default task with the emulator
+#   make train   set up (once) and run transfer (mountaincar-two-peaks) with the emulator
 #   make test    set up (once) and run the test suite
 PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TASK   ?= reacher-two-targets
+TRAIN_TASK ?= mountaincar-two-peaks
 BUDGET ?= default
 APT_PACKAGES := libosmesa6 libgl1 libegl1
 
@@ -30,7 +31,7 @@ $(STAMP): pyproject.toml | system-packages
 	touch $(STAMP)
 
 train: setup
-	MUJOCO_GL=osmesa $(BIN)/winnow train --task $(TASK) --emulator --budget $(BUDGET)
+	MUJOCO_GL=osmesa $(BIN)/winnow train --task $(TRAIN_TASK) --emulator --budget $(BUDGET)
 
 serve: setup
 	MUJOCO_GL=osmesa $(BIN)/winnow serve --task $(TASK) --budget $(BUDGET)
