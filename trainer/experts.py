@@ -18,6 +18,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
+from trainer.policy import new_ppo
 from trainer.rollout import ActFn, rollout, sb3_actor
 from trainer.tasks import CostFn, CostReward, Task
 from trainer.types import Trajectory
@@ -54,21 +55,7 @@ def train_ppo(
     """Train SB3 PPO on reward ``-cost`` and record its learning curve on that cost."""
     cfg = task.expert_ppo
     env = make_vec_env(lambda: CostReward(task.make_env(), cost), n_envs=cfg.n_envs, seed=seed)
-    model = PPO(
-        "MlpPolicy",
-        env,
-        n_steps=cfg.n_steps,
-        batch_size=cfg.batch_size,
-        n_epochs=cfg.n_epochs,
-        learning_rate=cfg.learning_rate,
-        gamma=cfg.gamma,
-        gae_lambda=cfg.gae_lambda,
-        ent_coef=cfg.ent_coef,
-        policy_kwargs={"log_std_init": cfg.log_std_init, "net_arch": list(cfg.net_arch)},
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    model = new_ppo(env, cfg, seed=seed, ent_coef=cfg.ent_coef)
     curve: list[CurvePoint] = []
     best: list = [np.inf, None]
     rng = np.random.default_rng(seed + 10_000)

@@ -59,17 +59,32 @@ class PolicySettings:
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden widths of the policy and value networks."""
     bc_epochs_per_episode: int = 100
+    """Behaviour-cloning epochs on B_{i-1} at the start of every episode after the first."""
     value_warmup_rounds: int = 0
     """Rounds at the start of an episode in which PPO fits only the value function: the
     reward has just changed (new selected set, new cost), and advantages from the old value
     function would push the policy in arbitrary directions."""
-    """Behaviour-cloning epochs on B_{i-1} at the start of every episode after the first."""
 
 
 def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
     """A PPO learner on the task's environment (reward 0: the callback supplies it)."""
     env = make_vec_env(task.make_env, n_envs=settings.n_envs, seed=seed)
-    model = PPO(
+    model = new_ppo(
+        env,
+        settings,
+        seed=seed,
+        ent_coef=0.0,  # the entropy bonus is inside the reward (-log pi)
+        use_sde=settings.use_sde,
+        sde_sample_freq=task.horizon,  # a fresh exploration matrix per trajectory
+    )
+    fix_std(model, settings)
+    return model
+
+
+def new_ppo(env, settings, *, seed: int, ent_coef: float, **kwargs) -> PPO:
+    """SB3 PPO on ``env`` with the hyper-parameters that ``PolicySettings`` (the learner) and
+    ``PPOSettings`` (experts and oracles) share; ``kwargs`` go to ``PPO`` as they are."""
+    return PPO(
         "MlpPolicy",
         env,
         n_steps=settings.n_steps,
@@ -78,16 +93,13 @@ def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
         learning_rate=settings.learning_rate,
         gamma=settings.gamma,
         gae_lambda=settings.gae_lambda,
-        ent_coef=0.0,  # the entropy bonus is inside the reward (-log pi)
+        ent_coef=ent_coef,
         policy_kwargs={"log_std_init": settings.log_std_init, "net_arch": list(settings.net_arch)},
-        use_sde=settings.use_sde,
-        sde_sample_freq=task.horizon,  # a fresh exploration matrix per trajectory
         seed=seed,
         device="cpu",
         verbose=0,
+        **kwargs,
     )
-    fix_std(model, settings)
-    return model
 
 
 def fix_std(model: PPO, settings: PolicySettings) -> None:
