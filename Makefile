@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 TASK   ?= reacher-two-targets
 TRAIN_TASK ?= mountaincar-two-peaks
 BUDGET ?= default
-APT_PACKAGES := libosmesa6 libgl1 libegl1
+APT_PACKAGES := libosmesa6 libgl1 libegl1 chromium
 
 .PHONY: setup system-packages train serve test lint lint-docker clean
 

@@ -20,7 +20,9 @@ RUN pip install torch==2.13.0
 COPY pyproject.toml README.md ./
 COPY trainer ./trainer
 COPY server ./server
-RUN pip install .
+COPY frontend ./frontend
+# Editable, so that the server finds frontend/ beside its package (server/pages.py).
+RUN pip install -e .
 
 RUN groupadd --gid 10001 winnow \
     && useradd --create-home --uid 10001 --gid 10001 winnow \

@@ -12,17 +12,14 @@ import json
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Annotated
 
 import anyio
-from fastapi import Depends, FastAPI, Query, Request, status
+from fastapi import FastAPI, status
 from fastapi.middleware.cors import CORSMiddleware
-from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from server.auth import COOKIE_NAME, authenticate
-from server.deps import SerialWriter, get_principal, lookup
+from server.deps import SerialWriter
+from server.pages import add_pages
 from server.routes import (
     candidates,
     episodes,
@@ -181,7 +178,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     for router in (health, runs, episodes, candidates, verdicts, labelers, export, replay):
         app.include_router(router.router)
-    _add_pages(app)
+    add_pages(app)
     if settings.cors_origins:  # closed unless origins are named
         app.add_middleware(
             CORSMiddleware,
@@ -191,45 +188,3 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     return app
-
-
-def _add_pages(app: FastAPI) -> None:
-    signed_in = [Depends(get_principal)]
-
-    @app.get("/", include_in_schema=False)
-    def root(
-        request: Request, token: Annotated[str | None, Query(max_length=200)] = None
-    ) -> Response:
-        if token is not None:  # the printed link: trade the token for a cookie
-            with request.app.state.reader.begin() as session:
-                principal = authenticate(session, token)
-            if principal is None:
-                return HTMLResponse("<p>This token is not valid.</p>", status_code=401)
-            response = RedirectResponse("/", status_code=status.HTTP_303_SEE_OTHER)
-            response.set_cookie(
-                COOKIE_NAME,
-                token,
-                httponly=True,
-                samesite="strict",
-                secure=request.app.state.settings.secure_cookie,
-                max_age=30 * 24 * 3600,
-            )
-            return response
-        if lookup(request.app.state.reader, request.cookies.get(COOKIE_NAME)) is None:
-            return HTMLResponse(
-                "<p>Winnow: open the link with <code>?token=...</code> that "
-                "<code>winnow serve</code> printed.</p>",
-                status_code=401,
-            )
-        return HTMLResponse(
-            "<p>Winnow: the labeling page is coming. Meanwhile, the REST API is at "
-            '<a href="/docs">/docs</a>.</p>'
-        )
-
-    @app.get("/openapi.json", include_in_schema=False, dependencies=signed_in)
-    def openapi() -> JSONResponse:
-        return JSONResponse(app.openapi())
-
-    @app.get("/docs", include_in_schema=False, dependencies=signed_in)
-    def docs() -> HTMLResponse:
-        return get_swagger_ui_html(openapi_url="/openapi.json", title="Winnow API")
