@@ -113,7 +113,7 @@ def ensure_default_run(app: FastAPI, settings: Settings) -> None:
     with app.state.reader.begin() as session:
         if any(r.task == settings.task for r in list_runs(session)):
             return
-    config = TransferConfig(task=settings.task, budget=settings.budget, render=settings.render)
+    config = TransferConfig.for_task(settings.task, budget=settings.budget, render=settings.render)
     run = new_run(app.state.writer, config, data_dir=settings.data_dir)
     log.info("created run %d of %s (budget %s)", run.id, settings.task, settings.budget)
 

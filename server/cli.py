@@ -114,8 +114,8 @@ def cmd_train(args: argparse.Namespace) -> None:
             skip_rate=args.skip_rate,
             myopic_discount=args.myopic_discount,
         )
-        config = TransferConfig(
-            task=task.name,
+        config = TransferConfig.for_task(
+            task.name,
             seed=args.seed,
             budget=args.budget,
             beta=args.beta,

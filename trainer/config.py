@@ -90,6 +90,15 @@ class TransferConfig:
     def budget_settings(self) -> Budget:
         return BUDGETS[self.budget]
 
+    @classmethod
+    def for_task(cls, task: str, **fields: Any) -> TransferConfig:
+        """The config of a new run of ``task``, with the task's own learner settings
+        (``Task.learner_overrides``) applied; raises ``KeyError`` for an unknown task."""
+        from trainer.tasks import get_task
+
+        overrides = list(get_task(task).learner_overrides)
+        return cls(task=task, **fields).with_overrides(overrides)
+
     def with_overrides(self, items: list[str]) -> TransferConfig:
         """Apply ``section.field=value`` overrides (sections: policy, irl)."""
         config = self

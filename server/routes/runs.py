@@ -75,8 +75,8 @@ def transfer_config(body: RunCreate) -> TransferConfig:
         raise _invalid("task", exc.args[0]) from None
     emulator = None if body.emulator is None else EmulatorSettings(**body.emulator.model_dump())
     try:
-        return TransferConfig(
-            task=task.name,
+        return TransferConfig.for_task(
+            task.name,
             seed=body.seed,
             budget=body.budget,
             beta=body.beta,

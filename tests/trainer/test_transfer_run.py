@@ -270,3 +270,13 @@ def test_pause_between_episodes_is_respected(factory, data_dir):
     assert [s.episode for s in stats] == [1]
     with factory.begin() as session:
         assert get_run(session, run.id).state is RunState.PAUSED
+
+
+def test_new_runs_start_with_the_tasks_learner_settings():
+    reacher = TransferConfig.for_task("reacher-two-targets", budget="smoke")
+    assert reacher.policy.bc_epochs_per_episode == 0
+    assert reacher.policy.value_warmup_rounds == 5
+    mountaincar = TransferConfig.for_task(TASK, budget="smoke")
+    assert mountaincar.policy.bc_epochs_per_episode == 100
+    with pytest.raises(KeyError):
+        TransferConfig.for_task("no-such-task")

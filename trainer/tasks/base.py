@@ -56,6 +56,8 @@ class Task:
             peak, the nearer target). The basic expert is then a function of the state that
             a Gaussian policy can imitate, rather than a coin flip it collapses onto one side
             of; ``None`` lets the experts take turns.
+        learner_overrides: ``section.field=value`` settings that new runs of this task
+            start with (measured per task: see benchmarks/RESULTS.md), before the user's.
         renderer: ``"module:function"`` returning a clip renderer for this task's qpos.
         emulator_temperature: default ``T`` of the emulator, chosen from the spread of
             ``C_h`` under the basic expert (see ``winnow demos`` output).
@@ -74,6 +76,7 @@ class Task:
     emulator_temperature: float
     expert_ppo: PPOSettings = PPOSettings()
     demo_mode: Callable[[np.ndarray], int] | None = None
+    learner_overrides: tuple[str, ...] = ()
 
     def hidden_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The emulator's per-step ``c_h = c_tar - c_b``."""

@@ -125,6 +125,10 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=(_mode_a, _mode_b),
         demo_mode=_nearer_target,
+        # Measured (benchmarks/RESULTS.md): here the per-episode BC on 25 noisy trajectories
+        # made every batch worse; without it, and with a value-function warm-up, the policy
+        # does move towards the midpoint, if not stably.
+        learner_overrides=("policy.bc_epochs_per_episode=0", "policy.value_warmup_rounds=5"),
         renderer="trainer.tasks.reacher:make_renderer",
         emulator_temperature=2.0,
         expert_ppo=PPOSettings(total_timesteps=300_000, oracle_timesteps=600_000),
