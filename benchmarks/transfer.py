@@ -185,6 +185,7 @@ def plot(summary: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
     for costs in summary["per_seed"]:
@@ -202,6 +203,7 @@ def plot(summary: dict, path: Path) -> None:
         ax.grid(alpha=0.3)
     ax1.set_xlabel(f"episode ({rows[0]['verdicts_mean']:.0f} verdicts per episode)")
     ax1.set_ylabel("target return (-C_tar), deterministic policy")
+    ax1.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax1.set_title(summary["task"])
     ax1.legend(fontsize=7)
     curve = summary["oracle_curve"]

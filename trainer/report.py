@@ -65,6 +65,7 @@ def plot_target_return(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
     for label, points in curves.items():
@@ -75,6 +76,7 @@ def plot_target_return(
         ax.axhline(-references.oracle, color="green", linestyle="--", label="oracle (PPO on c_tar)")
         ax.axhline(-references.basic_expert, color="grey", linestyle=":", label="basic expert")
     ax.set_xlabel("episode")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("target return  (-C_tar)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
