@@ -73,6 +73,8 @@ class TransferConfig:
     finds most 'selected', and it pulls the policy back to them)."""
     epsilon: float = 0.1
     """Stop once the rejection rate of an episode falls below this."""
+    candidates: int | None = None
+    """K, candidates (and queries) per episode, instead of the budget's."""
     render: bool = True
     """Render a clip of every candidate (the emulator does not need them)."""
     policy: PolicySettings = field(default_factory=PolicySettings)
@@ -83,12 +85,17 @@ class TransferConfig:
     def __post_init__(self) -> None:
         if self.budget not in BUDGETS:
             raise ValueError(f"unknown budget {self.budget!r}; choose one of {', '.join(BUDGETS)}")
+        if self.candidates is not None and self.candidates < 2:
+            raise ValueError("candidates must be at least 2")
         if not 0.0 <= self.beta <= 1.0:
             raise ValueError("beta must be in [0, 1]")
 
     @property
     def budget_settings(self) -> Budget:
-        return BUDGETS[self.budget]
+        budget = BUDGETS[self.budget]
+        if self.candidates is None:
+            return budget
+        return dataclasses.replace(budget, candidates=self.candidates)
 
     @classmethod
     def for_task(cls, task: str, **fields: Any) -> TransferConfig:

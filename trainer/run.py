@@ -16,6 +16,7 @@ from trainer.report import episode_table, plot_target_return, shipped_references
 from trainer.store import (
     RunRecord,
     create_run,
+    get_run,
     list_episodes,
     list_runs,
     make_engine,
@@ -79,7 +80,7 @@ def run_report(factory: sessionmaker[Session], run_id: int, data_dir: Path) -> t
             for e in list_episodes(session, run_id)
             if e.index > 0 and e.state is EpisodeState.SELECTED
         ]
-        run = next(r for r in list_runs(session) if r.id == run_id)
+        run = get_run(session, run_id)
     task = get_task(run.task)
     refs = shipped_references(task)
     stats = [e.stats for e in episodes]

@@ -6,6 +6,7 @@ Every enum here is defined once and imported everywhere else (STYLE.md 2).
 from __future__ import annotations
 
 import enum
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,8 +110,6 @@ class Trajectory:
 
     def save(self, path: str) -> None:
         """Write the arrays to a compressed ``.npz`` file (atomically, via a temporary name)."""
-        import os
-
         arrays = {
             "obs": self.obs,
             "actions": self.actions,

@@ -280,3 +280,11 @@ def test_new_runs_start_with_the_tasks_learner_settings():
     assert mountaincar.policy.bc_epochs_per_episode == 100
     with pytest.raises(KeyError):
         TransferConfig.for_task("no-such-task")
+
+
+def test_candidates_override_the_budget():
+    assert _config().budget_settings.candidates == 8
+    assert _config(candidates=20).budget_settings.candidates == 20
+    assert _config(candidates=20).budget_settings.first_episode_steps == 4096
+    with pytest.raises(ValueError, match="at least 2"):
+        _config(candidates=1)
