@@ -1,0 +1,328 @@
+"""Load and crash harness for the verdict API, shared by the tests and the benchmarks.
+
+A real ``winnow serve`` (no worker, no replay) runs in a subprocess on loopback. Each simulated
+labeler has its own token and connection and posts single verdicts with idempotency keys; a
+fraction are retried after their answer (as after a lost acknowledgement) and a fraction are
+sent twice at once (a double click). Afterwards :func:`check_store` reads the store directly:
+every acknowledged verdict must be there exactly once.
+
+    from tests.loadgen import prepare_store, ServerProcess, run_load, check_store
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass(frozen=True)
+class Fixture:
+    """What :func:`prepare_store` made: one token per client, and the candidates to judge."""
+
+    tokens: list[str]
+    labeler_ids: list[int]
+    candidate_ids: list[int]
+
+
+def prepare_store(
+    data_dir: Path, *, clients: int, candidates: int, url: str | None = None
+) -> Fixture:
+    """A run whose episode 1 awaits verdicts on ``candidates``; a labeler per client."""
+    from server.auth import new_token, token_hash
+    from server.routes.runs import new_run
+    from trainer.config import TransferConfig
+    from trainer.run import open_store
+    from trainer.store import (
+        CandidateCreate,
+        add_candidates,
+        create_episode,
+        create_labeler,
+        grant_run,
+    )
+    from trainer.types import CandidateSource, EpisodeState
+
+    factory = open_store(data_dir, url)
+    config = TransferConfig(task="mountaincar-two-peaks", budget="smoke", render=False)
+    run = new_run(factory, config, data_dir=data_dir)
+    tokens, labeler_ids = [], []
+    with factory.begin() as session:
+        episode = create_episode(session, run.id, 1, state=EpisodeState.AWAITING_VERDICTS)
+        records = add_candidates(
+            session,
+            episode.id,
+            [
+                CandidateCreate(
+                    index=i,
+                    source=CandidateSource.GENERATED,
+                    traj_path=f"episodes/1/trajectories/{i:04d}.npz",
+                    length=100,
+                    true_basic_cost=0.0,
+                    true_target_cost=0.0,
+                )
+                for i in range(candidates)
+            ],
+        )
+        for c in range(clients):
+            token = new_token()
+            labeler = create_labeler(
+                session, f"load-{c}", role="labeler", token_hash=token_hash(token)
+            )
+            grant_run(session, labeler.id, run.id)
+            tokens.append(token)
+            labeler_ids.append(labeler.id)
+    factory.kw["bind"].dispose()
+    return Fixture(tokens, labeler_ids, [r.id for r in records])
+
+
+class ServerProcess:
+    """``winnow serve --no-worker`` on a free loopback port, in its own process group."""
+
+    def __init__(self, data_dir: Path, *, url: str | None = None, log: Path | None = None):
+        self.data_dir, self.url, self.log = data_dir, url, log
+        self.port = free_port()
+        self.proc: subprocess.Popen | None = None
+
+    @property
+    def base_url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self, timeout_s: float = 60) -> ServerProcess:
+        env = {**os.environ, "WINNOW_DEFAULT_RUN": "false", "WINNOW_REPLAY": "false"}
+        env["MUJOCO_GL"] = env.get("MUJOCO_GL", "osmesa")
+        if self.url:
+            env["WINNOW_DATABASE_URL"] = self.url
+        cmd = [sys.executable, "-m", "server.cli", "serve", "--no-worker"]
+        cmd += ["--data-dir", str(self.data_dir), "--port", str(self.port)]
+        out = open(self.log, "ab") if self.log else subprocess.DEVNULL  # noqa: SIM115
+        self.proc = subprocess.Popen(
+            cmd, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"winnow serve exited with {self.proc.returncode}")
+            try:
+                if httpx.get(f"{self.base_url}/api/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.TransportError:
+                pass
+            time.sleep(0.1)
+        self.kill()
+        raise RuntimeError(f"winnow serve did not answer within {timeout_s} s")
+
+    def kill(self) -> None:
+        """``kill -9`` of the whole process group (no clean-up runs)."""
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+    def rss_mib(self) -> float:
+        """Resident memory of the server process, from /proc."""
+        assert self.proc is not None
+        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+        raise RuntimeError("no VmRSS")
+
+    def __enter__(self) -> ServerProcess:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+@dataclass
+class LoadResult:
+    """What the clients saw. Keys in ``acknowledged`` are ``(labeler index, client key)``."""
+
+    acknowledged: set[tuple[int, str]] = field(default_factory=set)
+    sent: set[tuple[int, str]] = field(default_factory=set)
+    statuses: Counter = field(default_factory=Counter)
+    latencies_ms: list[float] = field(default_factory=list)
+    transport_errors: int = 0
+    locked: int = 0  # answers that mention "database is locked"
+    seconds: float = 0.0
+
+    @property
+    def server_errors(self) -> int:
+        return sum(n for code, n in self.statuses.items() if code >= 500)
+
+    @property
+    def requests(self) -> int:
+        return sum(self.statuses.values()) + self.transport_errors
+
+    def pct(self, q: float) -> float:
+        values = sorted(self.latencies_ms)
+        return values[min(len(values) - 1, int(q * len(values)))] if values else float("nan")
+
+
+async def run_load(
+    base_url: str,
+    fixture: Fixture,
+    *,
+    per_client: int,
+    tag: str,
+    retry_frac: float = 0.10,
+    double_frac: float = 0.05,
+    seconds: float = 600.0,
+    seed: int = 0,
+) -> LoadResult:
+    """Each client posts ``per_client`` verdicts (or until ``seconds`` pass or the server dies).
+
+    One in five candidates is rejected by everyone, the others accepted, so no request runs
+    into the half-rejected limit: every refusal would be a fault.
+    """
+    result = LoadResult()
+    stop_at = time.monotonic() + seconds
+    ids = fixture.candidate_ids
+
+    async def post(http: httpx.AsyncClient, n: int, body: dict) -> int | None:
+        """The answer's status, or None when the server is unreachable."""
+        t0 = time.perf_counter()
+        try:
+            response = await http.post("/api/verdicts", json=body)
+        except httpx.TransportError:
+            result.transport_errors += 1
+            return None
+        result.latencies_ms.append(1000 * (time.perf_counter() - t0))
+        result.statuses[response.status_code] += 1
+        if "locked" in response.text:
+            result.locked += 1
+        if response.status_code in (200, 201):
+            result.acknowledged.add((n, body["idempotency_key"]))
+        return response.status_code
+
+    async def client(n: int, token: str) -> None:
+        rng = random.Random(f"{seed}-{tag}-{n}")
+        headers = {"Authorization": f"Bearer {token}"}
+        async with httpx.AsyncClient(
+            base_url=base_url,
+            headers=headers,
+            limits=httpx.Limits(max_connections=2),
+            timeout=30,
+        ) as http:
+            for i in range(per_client):
+                if time.monotonic() > stop_at:
+                    return
+                index = (n * 7 + i) % len(ids)
+                body = {
+                    "candidate_id": ids[index],
+                    "verdict": "reject" if index % 5 == 0 else "accept",
+                    "response_ms": float(rng.randint(300, 5000)),
+                    "idempotency_key": f"{tag}-{n}-{i}",
+                }
+                result.sent.add((n, body["idempotency_key"]))
+                if rng.random() < double_frac:
+                    answers = await asyncio.gather(post(http, n, body), post(http, n, body))
+                else:
+                    answers = [await post(http, n, body)]
+                if rng.random() < retry_frac:
+                    answers.append(await post(http, n, body))
+                if None in answers:
+                    return  # the server is gone (a crash trial): this client stops
+
+    t0 = time.perf_counter()
+    await asyncio.gather(*(client(n, t) for n, t in enumerate(fixture.tokens)))
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+@dataclass(frozen=True)
+class StoreCheck:
+    lost: int  # acknowledged but not stored
+    duplicated: int  # stored more than once under one key
+    stored: int
+    integrity: str  # SQLite's PRAGMA integrity_check ("ok"), or "n/a"
+
+
+def check_store(
+    data_dir: Path, fixture: Fixture, acknowledged: set[tuple[int, str]], url: str | None = None
+) -> StoreCheck:
+    """Compare what clients were told with what the store holds, reading it directly."""
+    from sqlalchemy import create_engine, text
+
+    from trainer.store import sqlite_url
+
+    engine = create_engine(url or sqlite_url(data_dir))
+    try:
+        with engine.connect() as conn:
+            keys = [k for (k,) in conn.execute(text("select idempotency_key from verdicts"))]
+            integrity = "n/a"
+            if engine.dialect.name == "sqlite":
+                integrity = conn.execute(text("pragma integrity_check")).scalar_one()
+    finally:
+        engine.dispose()
+    index_of = {labeler: n for n, labeler in enumerate(fixture.labeler_ids)}
+    stored: Counter = Counter()
+    for key in keys:  # stored as "<labeler id>:<client key>"
+        labeler, client_key = key.split(":", 1)
+        stored[(index_of.get(int(labeler), -1), client_key)] += 1
+    return StoreCheck(
+        lost=len(acknowledged - set(stored)),
+        duplicated=sum(n - 1 for n in stored.values()),
+        stored=len(keys),
+        integrity=integrity,
+    )
+
+
+def crash_trial(
+    data_dir: Path,
+    fixture: Fixture,
+    *,
+    tag: str,
+    kill_after_s: float,
+    per_client: int,
+    url: str | None = None,
+    log: Path | None = None,
+) -> tuple[LoadResult, StoreCheck]:
+    """Load a fresh server, ``kill -9`` it after ``kill_after_s``, restart it, check the store.
+
+    Returns what the clients saw and the check made after the restart (the restarted server
+    must answer a health check on the same store first).
+    """
+    server = ServerProcess(data_dir, url=url, log=log).start()
+
+    async def load_then_kill() -> LoadResult:
+        async def killer() -> None:
+            await asyncio.sleep(kill_after_s)
+            await asyncio.to_thread(server.kill)
+
+        load, _ = await asyncio.gather(
+            run_load(server.base_url, fixture, per_client=per_client, tag=tag), killer()
+        )
+        return load
+
+    try:
+        load = asyncio.run(load_then_kill())
+    finally:
+        server.kill()
+    with ServerProcess(data_dir, url=url, log=log):
+        check = check_store(data_dir, fixture, load.acknowledged, url)
+    return load, check
