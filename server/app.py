@@ -19,6 +19,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from server.deps import SerialWriter
+from server.errors import document_errors
 from server.pages import add_pages
 from server.routes import (
     candidates,
@@ -178,6 +179,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     for router in (health, runs, episodes, candidates, verdicts, labelers, export, replay):
         app.include_router(router.router)
+    document_errors(app)
     add_pages(app)
     if settings.cors_origins:  # closed unless origins are named
         app.add_middleware(

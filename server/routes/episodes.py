@@ -43,6 +43,7 @@ def get(episode_id: Id, reader: Reader, who: CurrentPrincipal) -> EpisodePublic:
 @router.post(
     "/episodes/{episode_id}/close",
     response_model=EpisodePublic,
+    responses={409: {"description": "The episode does not await verdicts, or has none yet"}},
     summary="Close an episode's labeling",
 )
 def close(episode_id: Id, writer: Writer, admin: Admin) -> EpisodePublic:

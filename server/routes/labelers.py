@@ -58,7 +58,10 @@ def list_all(reader: Reader, admin: Admin) -> list[LabelerPublic]:
     "/labelers",
     response_model=LabelerToken,
     status_code=status.HTTP_201_CREATED,
-    responses={409: {"description": "The name is taken"}},
+    responses={
+        404: {"description": "A run in `run_ids` is unknown"},
+        409: {"description": "The name is taken"},
+    },
     summary="Create a labeler and its token",
 )
 def create(body: LabelerCreate, writer: Writer, admin: Admin, request: Request) -> LabelerToken:
@@ -112,6 +115,7 @@ def rotate(labeler_id: Id, writer: Writer, admin: Admin, request: Request) -> La
 @router.delete(
     "/labelers/{labeler_id}/token",
     response_model=LabelerPublic,
+    responses={409: {"description": "It is your own token"}},
     summary="Revoke a labeler's token (their verdicts stay)",
 )
 def revoke(labeler_id: Id, writer: Writer, admin: Admin) -> LabelerPublic:

@@ -23,7 +23,15 @@ class ReplayLink(BaseModel):
     candidate_ids: list[int]
 
 
-@router.get("/replay", response_model=ReplayLink, summary="Link to the 3D replay of candidates")
+@router.get(
+    "/replay",
+    response_model=ReplayLink,
+    responses={
+        404: {"description": "A candidate is unknown, or not one of your runs"},
+        503: {"description": "The 3D replay is off"},
+    },
+    summary="Link to the 3D replay of candidates",
+)
 def replay_link(
     request: Request,
     reader: Reader,

@@ -125,6 +125,9 @@ def get(run_id: Id, reader: Reader, who: CurrentPrincipal) -> RunPublic:
         return run_public(session, run)
 
 
+STATE_CONFLICT = {409: {"description": "The run's state does not allow this"}}
+
+
 def _transition(run_id: int, action: str, writer: SerialWriter) -> RunPublic:
     sources, target = TRANSITIONS[action]
     with writer.begin() as session:
@@ -139,18 +142,30 @@ def _transition(run_id: int, action: str, writer: SerialWriter) -> RunPublic:
         return run_public(session, set_run_state(session, run_id, target))
 
 
-@router.post("/{run_id}/pause", response_model=RunPublic, summary="Pause a run")
+@router.post(
+    "/{run_id}/pause", response_model=RunPublic, responses=STATE_CONFLICT, summary="Pause a run"
+)
 def pause(run_id: Id, writer: Writer, admin: Admin) -> RunPublic:
     """The worker stops; a batch out for verdicts stays open until it is selected."""
     return _transition(run_id, "pause", writer)
 
 
-@router.post("/{run_id}/resume", response_model=RunPublic, summary="Resume a paused run")
+@router.post(
+    "/{run_id}/resume",
+    response_model=RunPublic,
+    responses=STATE_CONFLICT,
+    summary="Resume a paused run",
+)
 def resume(run_id: Id, writer: Writer, admin: Admin) -> RunPublic:
     """The worker starts again after the last selected episode (also for a failed run)."""
     return _transition(run_id, "resume", writer)
 
 
-@router.post("/{run_id}/stop", response_model=RunPublic, summary="Stop a run for good")
+@router.post(
+    "/{run_id}/stop",
+    response_model=RunPublic,
+    responses=STATE_CONFLICT,
+    summary="Stop a run for good",
+)
 def stop(run_id: Id, writer: Writer, admin: Admin) -> RunPublic:
     return _transition(run_id, "stop", writer)
