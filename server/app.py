@@ -15,11 +15,12 @@ from contextlib import asynccontextmanager
 
 import anyio
 from fastapi import FastAPI, status
+from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from server.deps import SerialWriter
-from server.errors import document_errors
+from server.errors import document_errors, validation_error
 from server.pages import add_pages
 from server.routes import (
     candidates,
@@ -180,6 +181,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (health, runs, episodes, candidates, verdicts, labelers, export, replay):
         app.include_router(router.router)
     document_errors(app)
+    app.add_exception_handler(RequestValidationError, validation_error)
     add_pages(app)
     if settings.cors_origins:  # closed unless origins are named
         app.add_middleware(

@@ -1,14 +1,18 @@
 """The error answers every route can give, written into the OpenAPI schema from the routes
 themselves, so that the schema promises exactly what clients can get (the fuzz test holds the
-app to it)."""
+app to it); and a 422 that survives any input."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request, status
 from fastapi.dependencies.models import Dependant
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
 from fastapi.routing import APIRoute
 from pydantic import BaseModel, Field
 
@@ -62,3 +66,29 @@ def document_errors(app: FastAPI) -> None:
             extra[404] = _error("No such object, or not one of your runs")
         for code, response in extra.items():
             route.responses.setdefault(code, response)
+
+
+def _printable(value: Any, limit: int = 200) -> Any:
+    """An echoed input that JSON can carry: NaN and Inf as strings, long inputs cut short."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, str | bytes) and len(value) > limit:
+        return f"{value[:limit]!r}... ({len(value)} long)"
+    if isinstance(value, dict):
+        return {k: _printable(v, limit) for k, v in list(value.items())[:20]}
+    if isinstance(value, list | tuple):
+        shown = [_printable(v, limit) for v in value[:20]]
+        return [*shown, f"... ({len(value)} items)"] if len(value) > 20 else shown
+    return value
+
+
+async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+    """FastAPI's 422, except that it never fails on the input it echoes (a NaN made a 500)."""
+    errors = [
+        {k: _printable(v) if k == "input" else v for k, v in error.items() if k != "ctx"}
+        | ({"ctx": _printable(error["ctx"])} if "ctx" in error else {})
+        for error in exc.errors()
+    ]
+    return JSONResponse(
+        {"detail": jsonable_encoder(errors)}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT
+    )

@@ -16,7 +16,9 @@ KEY_PATTERN = r"^[A-Za-z0-9._:\-]{1,100}$"
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """A request body: unknown fields, NaN and Inf are refused (422)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class Health(BaseModel):
