@@ -326,3 +326,147 @@ def crash_trial(
     with ServerProcess(data_dir, url=url, log=log):
         check = check_store(data_dir, fixture, load.acknowledged, url)
     return load, check
+
+
+@dataclass
+class WorkerCrashReport:
+    """What happened to a transfer run whose process was killed ``kill -9`` again and again."""
+
+    killed_in: list[str] = field(default_factory=list)  # the episode phase at each kill
+    offered_without_clip: list[int] = field(default_factory=list)  # candidate ids, ever
+    batch_sizes: dict[int, int] = field(default_factory=dict)  # episode index -> candidates
+    episodes_selected: int = 0
+    run_state: str = ""
+    missing_files: list[str] = field(default_factory=list)
+    integrity: str = ""
+    expected_batch: int = 0
+
+
+def _watch_offers(db: Path, report: WorkerCrashReport) -> None:
+    """Every candidate of an episode that awaits verdicts must have its clip and poster."""
+    import sqlite3
+
+    try:
+        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+    except sqlite3.OperationalError:
+        return
+    try:
+        rows = conn.execute(
+            "select c.id, c.clip_path, c.poster_path, r.artifacts_dir from candidates c "
+            "join episodes e on e.id = c.episode_id join runs r on r.id = e.run_id "
+            "where e.state = 'awaiting_verdicts' and c.source = 'generated'"
+        ).fetchall()
+    except sqlite3.OperationalError:  # no tables yet
+        rows = []
+    finally:
+        conn.close()
+    for candidate_id, clip, poster, folder in rows:
+        root = db.parent / folder
+        whole = clip and poster and (root / clip).is_file() and (root / poster).is_file()
+        if not whole and candidate_id not in report.offered_without_clip:
+            report.offered_without_clip.append(candidate_id)
+
+
+def _phase(db: Path) -> str:
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as conn:
+            row = conn.execute(
+                'select "index", state from episodes order by "index" desc limit 1'
+            ).fetchone()
+    except sqlite3.OperationalError:
+        return "starting"
+    return "starting" if row is None else f"episode {row[0]} {row[1]}"
+
+
+def worker_crash_run(
+    data_dir: Path,
+    *,
+    kills: int,
+    seed: int,
+    task: str = "mountaincar-two-peaks",
+    kill_window_s: tuple[float, float] = (2.0, 12.0),
+    timeout_s: float = 900.0,
+) -> WorkerCrashReport:
+    """``winnow train --emulator`` (smoke budget, clips on), killed ``kills`` times at random
+    moments and started again each time with the same command, then run to the end.
+
+    A watcher polls the store every 50 ms: no candidate may ever be offered (its episode
+    awaiting verdicts) without its clip and poster on disk. At the end each episode must have
+    exactly one batch of the budget's size and the run must be done.
+    """
+    import sqlite3
+    import threading
+
+    from trainer.config import BUDGETS
+
+    rng = random.Random(seed)
+    cmd = [sys.executable, "-m", "server.cli", "train", "--task", task, "--emulator"]
+    cmd += ["--budget", "smoke", "--data-dir", str(data_dir), "--seed", str(seed)]
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa")}
+    db = data_dir / "winnow.db"
+    report = WorkerCrashReport()
+    stop = threading.Event()
+
+    def watch() -> None:
+        while not stop.wait(0.05):
+            if db.exists():
+                _watch_offers(db, report)
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    deadline = time.monotonic() + timeout_s
+    try:
+        for _ in range(kills):
+            proc = subprocess.Popen(
+                cmd,
+                cwd=ROOT,
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+            time.sleep(rng.uniform(*kill_window_s))
+            if proc.poll() is not None:
+                break  # it finished before the kill
+            report.killed_in.append(_phase(db))
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+        done = subprocess.run(
+            cmd,
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=max(1.0, deadline - time.monotonic()),
+        )
+        if done.returncode != 0:
+            raise RuntimeError(f"the last run failed: {done.stderr[-2000:]}")
+    finally:
+        stop.set()
+        watcher.join(timeout=5)
+    _watch_offers(db, report)
+    expected = BUDGETS["smoke"].candidates
+    with sqlite3.connect(db) as conn:
+        report.integrity = conn.execute("pragma integrity_check").fetchone()[0]
+        (report.run_state,) = conn.execute("select state from runs").fetchone()
+        for index, count in conn.execute(
+            'select e."index", count(c.id) from episodes e left join candidates c '
+            "on c.episode_id = e.id and c.source = 'generated' where e.\"index\" > 0 "
+            'group by e.id order by e."index"'
+        ):
+            report.batch_sizes[index] = count
+        (report.episodes_selected,) = conn.execute(
+            "select count(*) from episodes where state = 'selected' and \"index\" > 0"
+        ).fetchone()
+        for clip, poster, traj, folder in conn.execute(
+            "select c.clip_path, c.poster_path, c.traj_path, r.artifacts_dir from candidates c "
+            "join episodes e on e.id = c.episode_id join runs r on r.id = e.run_id "
+            "where c.source = 'generated'"
+        ):
+            for rel in (clip, poster, traj):
+                if not rel or not (data_dir / folder / rel).is_file():
+                    report.missing_files.append(str(rel))
+    report.expected_batch = expected
+    return report
