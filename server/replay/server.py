@@ -7,15 +7,23 @@ websocket to the URL in its ``websocket`` parameter, and the path of that websoc
 candidates the client asked for. The server binds to 127.0.0.1 unless told otherwise, and
 viser's share tunnel (a public URL through share.viser.studio) is refused, also when a
 client's page asks for it.
+
+Who may see what: with ``require_grant`` (the default, and what the app uses) a client sees
+only candidates its grant allows. :meth:`ReplayServer.grant` issues one (a random token that
+lives an hour, kept in memory) for a check such as "this labeler may see this candidate's run",
+and :meth:`ReplayServer.url_for` puts it in the websocket path:
+``ws://HOST:PORT/g/<grant>/candidates/12,15``. A client without a valid grant, or asking for a
+candidate its grant does not cover, is told the candidate is unknown.
 """
 
 from __future__ import annotations
 
 import ipaddress
 import logging
+import secrets
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from types import TracebackType
 from typing import Self
 
@@ -29,6 +37,12 @@ logger = logging.getLogger(__name__)
 
 CANDIDATES_PATH = "/candidates/"
 """Websocket path prefix that names a client's candidates: ``/candidates/12,15``."""
+GRANT_PATH = "/g/"
+"""Websocket path prefix that carries a client's grant: ``/g/<grant>/candidates/12,15``."""
+GRANT_TTL_S = 3600.0
+
+CanSee = Callable[[int], bool]
+"""Whether a client may see a candidate (by id)."""
 
 
 class _LocalViserServer(viser.ViserServer):
@@ -63,6 +77,7 @@ class ReplayServer:
         load_candidate: LoadCandidate,
         tick_hz: float = 30.0,
         assets: AssetCache | None = None,
+        require_grant: bool = True,
     ) -> None:
         """Configure; nothing listens before ``__enter__``.
 
@@ -74,6 +89,8 @@ class ReplayServer:
                 threads; raise ``KeyError`` for an unknown id).
             tick_hz: How often the playback clock advances every playing client.
             assets: Per-task scene assets; a fresh cache by default.
+            require_grant: Show a client only what its grant (:meth:`grant`) allows; off,
+                any client may load any candidate by id.
         """
         if not tick_hz > 0:
             raise ValueError(f"tick_hz must be positive, got {tick_hz}")
@@ -86,6 +103,27 @@ class ReplayServer:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._clock: threading.Thread | None = None
+        self.require_grant = require_grant
+        self._grants: dict[str, tuple[CanSee, float]] = {}
+
+    def grant(self, can_see: CanSee, ttl_s: float = GRANT_TTL_S) -> str:
+        """A new grant: clients connecting with it see the candidates ``can_see`` allows."""
+        token = secrets.token_urlsafe(24)
+        now = time.monotonic()
+        with self._lock:
+            self._grants = {k: v for k, v in self._grants.items() if v[1] > now}
+            self._grants[token] = (can_see, now + ttl_s)
+        return token
+
+    def _can_see(self, grant: str | None) -> CanSee:
+        if grant is None:
+            return (lambda _: False) if self.require_grant else (lambda _: True)
+        with self._lock:
+            found = self._grants.get(grant)
+        if found is None or found[1] < time.monotonic():
+            logger.info("replay: a client came with an unknown or expired grant")
+            return lambda _: False
+        return found[0]
 
     @property
     def port(self) -> int:
@@ -99,10 +137,13 @@ class ReplayServer:
         """The page's URL, where a client chooses candidates in the GUI."""
         return f"http://{self.host}:{self.port}/"
 
-    def url_for(self, candidate_ids: Sequence[int]) -> str:
-        """The URL of a page that opens on these candidates (side by side)."""
+    def url_for(self, candidate_ids: Sequence[int], grant: str | None = None) -> str:
+        """The URL of a page that opens on these candidates (side by side), with a grant."""
         ids = ",".join(str(int(i)) for i in candidate_ids)
-        return f"{self.url}?websocket=ws://{self.host}:{self.port}{CANDIDATES_PATH}{ids}"
+        path = (f"{GRANT_PATH}{grant}" if grant else "") + (
+            f"{CANDIDATES_PATH}{ids}" if ids else ""
+        )
+        return f"{self.url}?websocket=ws://{self.host}:{self.port}{path or '/'}"
 
     def sessions(self) -> dict[int, ReplaySession]:
         """The connected clients' sessions by viser client id (a snapshot)."""
@@ -144,35 +185,36 @@ class ReplayServer:
         with self._lock:
             self._sessions.clear()
 
-    def _requested_ids(self, client: viser.ClientHandle) -> tuple[int, ...]:
+    def _requested(self, client: viser.ClientHandle) -> tuple[str | None, tuple[int, ...]]:
+        """The grant and the candidate ids in the client's websocket path."""
         # viser 1.1.1 has no public accessor for the websocket's request path; it keeps
         # the connection in a private table. Guarded: without it, clients use the GUI.
         try:
             connections = self._server._websock_server._live_connections  # type: ignore[union-attr]
             path = str(connections[client.client_id].request.path)
         except (AttributeError, KeyError):
-            return ()
-        path = path.partition("?")[0]
-        if not path.startswith(CANDIDATES_PATH):
-            return ()
-        try:
-            return parse_candidate_ids(path)
-        except ValueError:
-            logger.info("replay: ignoring the request path %r", path)
-            return ()
+            return None, ()
+        return parse_path(path)
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        grant, ids = self._requested(client)
+        can_see = self._can_see(grant)
+
+        def load_candidate(candidate_id: int) -> ReplayItem:
+            if not can_see(candidate_id):  # the same answer as for an unknown id
+                raise LookupError(f"no candidate {candidate_id} that this link may show")
+            return self._load_candidate(candidate_id)
+
         session = ReplaySession(
             client.scene,
             client.gui,
-            load_candidate=self._load_candidate,
+            load_candidate=load_candidate,
             assets=self.assets,
             camera=client.camera,
             atomic=client.atomic,
         )
         with self._lock:
             self._sessions[client.client_id] = session
-        ids = self._requested_ids(client)
         logger.info("replay: client %d connected, asking for %s", client.client_id, ids or "-")
         if ids:
             session.load(ids)
@@ -195,4 +237,20 @@ class ReplayServer:
                     logger.exception("replay: clock tick failed for client %d", client_id)
 
 
-__all__ = ["CANDIDATES_PATH", "ReplayItem", "ReplayServer"]
+def parse_path(path: str) -> tuple[str | None, tuple[int, ...]]:
+    """``/g/<grant>/candidates/12,15`` -> ``(grant, (12, 15))``; either part may be missing."""
+    path = path.partition("?")[0]
+    grant = None
+    if path.startswith(GRANT_PATH):
+        grant, _, rest = path[len(GRANT_PATH) :].partition("/")
+        grant, path = grant or None, "/" + rest
+    if not path.startswith(CANDIDATES_PATH):
+        return grant, ()
+    try:
+        return grant, parse_candidate_ids(path)
+    except ValueError:
+        logger.info("replay: ignoring the request path %r", path)
+        return grant, ()
+
+
+__all__ = ["CANDIDATES_PATH", "GRANT_PATH", "ReplayItem", "ReplayServer", "parse_path"]

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, Request, status
 from pydantic import BaseModel, Field
 
+from server.auth import Principal
 from server.deps import CurrentPrincipal, Reader
 from server.routes.candidates import visible_candidate
 
@@ -38,7 +40,10 @@ def replay_link(
     who: CurrentPrincipal,
     candidates: Annotated[str, Query(pattern=r"^\d{1,12}(,\d{1,12}){0,3}$", examples=["12,15"])],
 ) -> ReplayLink:
-    """One to four candidate ids, comma-separated; each must be one you may see (else 404)."""
+    """One to four candidate ids, comma-separated; each must be one you may see (else 404).
+
+    The link carries a grant that lives an hour: the replay shows through it only candidates
+    of your runs, for as long as your token is not revoked."""
     replay = getattr(request.app.state, "replay", None)
     if replay is None:
         raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, detail="the 3D replay is off")
@@ -46,7 +51,30 @@ def replay_link(
     with reader.begin() as session:
         for candidate_id in ids:
             visible_candidate(session, candidate_id, who)
-    return ReplayLink(url=replay.url_for(ids), candidate_ids=ids)
+    grant = replay.grant(functools.partial(may_see_candidate, reader, who.labeler_id))
+    return ReplayLink(url=replay.url_for(ids, grant=grant), candidate_ids=ids)
+
+
+def may_see_candidate(reader, labeler_id: int, candidate_id: int) -> bool:
+    """Whether the labeler, as the store has them now (not revoked, their grants), may see
+    the candidate: the check behind a replay link's grant."""
+    from trainer.store import get_labeler, granted_run_ids
+
+    with reader.begin() as session:
+        labeler = get_labeler(session, labeler_id)
+        if labeler is None or labeler.revoked_at is not None:
+            return False
+        runs = (
+            frozenset()
+            if labeler.role == "admin"
+            else frozenset(granted_run_ids(session, labeler_id))
+        )
+        who = Principal(labeler.id, labeler.name, labeler.role, runs)
+        try:
+            visible_candidate(session, candidate_id, who)
+        except HTTPException:
+            return False
+    return True
 
 
 def replay_loader(reader, data_dir: Path):

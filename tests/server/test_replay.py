@@ -35,6 +35,7 @@ from server.replay import (
 )
 from server.replay.geoms import capsule_mesh
 from server.replay.playback import parse_candidate_ids
+from server.replay.server import parse_path
 from trainer.tasks import mountaincar
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -300,6 +301,9 @@ def test_server_binds_loopback_and_stops(caplog: pytest.LogCaptureFixture) -> No
         if Path("/proc/net/tcp").exists():
             assert listening_addresses(port) == {"0100007F"}  # 127.0.0.1, nothing else
         assert replay.url_for([1, 2]).endswith(f"ws://127.0.0.1:{port}/candidates/1,2")
+        assert replay.url_for([1, 2], grant="abc").endswith(
+            f"ws://127.0.0.1:{port}/g/abc/candidates/1,2"
+        )
         caplog.set_level(logging.WARNING, logger="server.replay.server")
         with fake_client(port) as client:
             client.send(msgspec.msgpack.encode(_messages.ShareUrlRequest().as_serializable_dict()))
@@ -312,10 +316,11 @@ def test_server_binds_loopback_and_stops(caplog: pytest.LogCaptureFixture) -> No
 
 def test_two_clients_have_independent_replays(assets: AssetCache) -> None:
     replay = ReplayServer(port=0, load_candidate=load_reacher, tick_hz=100.0, assets=assets)
+    everything = replay.grant(lambda _: True)
     with (
         replay,
-        fake_client(replay.port, "/candidates/1,2") as a,
-        fake_client(replay.port, "/") as b,
+        fake_client(replay.port, f"/g/{everything}/candidates/1,2") as a,
+        fake_client(replay.port, f"/g/{everything}") as b,
     ):
         assert wait_for(lambda: len(replay.sessions()) == 2)
         assert wait_for(lambda: any(s.copies for s in replay.sessions().values()))
@@ -335,3 +340,42 @@ def test_two_clients_have_independent_replays(assets: AssetCache) -> None:
         assert wait_for(lambda: len(replay.sessions()) == 1)
         assert next(iter(replay.sessions().values())) is second
         b.close()
+
+
+def test_parse_path() -> None:
+    assert parse_path("/g/tok/candidates/1,2") == ("tok", (1, 2))
+    assert parse_path("/g/tok") == ("tok", ())
+    assert parse_path("/candidates/3") == (None, (3,))
+    assert parse_path("/g//candidates/3?x=1") == (None, (3,))
+    assert parse_path("/candidates/x") == (None, ())
+    assert parse_path("/") == (None, ())
+
+
+def test_a_client_sees_only_what_its_grant_allows(assets: AssetCache) -> None:
+    """No grant, a made-up grant, an expired grant: nothing loads. A grant for candidate 1
+    shows 1, and refuses 2 in the GUI with the same words as an unknown id."""
+    replay = ReplayServer(port=0, load_candidate=load_reacher, tick_hz=100.0, assets=assets)
+    with replay:
+        only_one = replay.grant(lambda cid: cid == 1)
+        expired = replay.grant(lambda _: True, ttl_s=-1.0)
+        paths = {
+            "none": "/candidates/1",
+            "made up": "/g/not-a-grant/candidates/1",
+            "expired": f"/g/{expired}/candidates/1",
+            "one": f"/g/{only_one}/candidates/1",
+        }
+        clients = {name: fake_client(replay.port, path) for name, path in paths.items()}
+        try:
+            assert wait_for(lambda: len(replay.sessions()) == 4)
+            assert wait_for(lambda: sum(bool(s.items) for s in replay.sessions().values()) == 1)
+            shown = [s for s in replay.sessions().values() if s.items]
+            assert shown[0].candidate_ids == (1,)
+            assert not shown[0].load([2])
+            assert "no candidate 2 that this link may show" in shown[0]._status.content
+            assert shown[0].candidate_ids == (1,)  # still showing 1
+            for session in replay.sessions().values():
+                if session is not shown[0]:
+                    assert not session.load([1]) and not session.items
+        finally:
+            for client in clients.values():
+                client.close()
