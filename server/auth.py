@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from sqlalchemy.orm import Session, sessionmaker
 
 from trainer.store import (
+    NameTakenError,
     count_admins,
     create_labeler,
     granted_run_ids,
@@ -64,17 +65,24 @@ def authenticate(session: Session, token: str) -> Principal | None:
 
 
 def ensure_admin(factory: sessionmaker[Session]) -> str | None:
-    """Create the first admin on a fresh store; returns its token, or None if one exists."""
-    with factory.begin() as session:
-        if count_admins(session):
-            return None
-        token = new_token()
-        admin = next((lab for lab in list_labelers(session) if lab.name == ADMIN_NAME), None)
-        if admin is None:
-            create_labeler(session, ADMIN_NAME, role="admin", token_hash=token_hash(token))
-        else:
-            set_token_hash(session, admin.id, token_hash(token))
-        return token
+    """Create the first admin on a fresh store; returns its token, or None if one exists.
+
+    Several servers starting together on a fresh (PostgreSQL) store: one creates the admin,
+    the others find the name taken and print no link (``winnow token --admin`` makes one).
+    """
+    try:
+        with factory.begin() as session:
+            if count_admins(session):
+                return None
+            token = new_token()
+            admin = next((lab for lab in list_labelers(session) if lab.name == ADMIN_NAME), None)
+            if admin is None:
+                create_labeler(session, ADMIN_NAME, role="admin", token_hash=token_hash(token))
+            else:
+                set_token_hash(session, admin.id, token_hash(token))
+            return token
+    except NameTakenError:
+        return None
 
 
 def mint_admin_token(factory: sessionmaker[Session]) -> str:

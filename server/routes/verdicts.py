@@ -9,6 +9,7 @@ episode that no longer awaits verdicts (409).
 from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Response, status
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from server.auth import Principal
@@ -17,6 +18,7 @@ from server.routes.views import verdict_public
 from server.schemas import VerdictBatchCreate, VerdictBatchPublic, VerdictCreate, VerdictPublic
 from trainer.store import (
     IdempotencyConflictError,
+    IdempotencyRaceError,
     VerdictRecord,
     add_verdicts,
     candidate_with_episode,
@@ -53,8 +55,29 @@ def _unprocessable(loc: list[str | int], msg: str) -> HTTPException:
 def store_verdicts(
     writer: SerialWriter, who: Principal, items: list[VerdictCreate], *, loc: list
 ) -> tuple[list[VerdictRecord], bool]:
-    """Check and store judgements in one transaction; returns them and whether any is new."""
+    """Check and store judgements in one transaction; returns them and whether any is new.
+
+    Where writers run concurrently (PostgreSQL), two requests with the same idempotency key
+    for candidates of different episodes can both find it unused; the second then fails on
+    the key's UNIQUE constraint, and is tried again, when it finds the first one's row.
+    """
+    for attempt in range(1, 4):
+        try:
+            return _store_verdicts(writer, who, items, loc=loc)
+        except (IdempotencyRaceError, IntegrityError):
+            if attempt == 3 or not any(i.idempotency_key for i in items):
+                raise
+    raise AssertionError("unreachable")
+
+
+def _store_verdicts(
+    writer: SerialWriter, who: Principal, items: list[VerdictCreate], *, loc: list
+) -> tuple[list[VerdictRecord], bool]:
     with writer.begin() as session:
+        # Lock the episodes first, then look the keys up: a concurrent twin of this request
+        # (same key) has then either committed, and is replayed, or not started.
+        found = (candidate_with_episode(session, i.candidate_id) for i in items)
+        lock_episodes(session, {pair[1].id for pair in found if pair is not None})
         stored = verdicts_by_keys(
             session, {k for i in items if (k := _stored_key(who, i.idempotency_key))}
         )
@@ -70,7 +93,6 @@ def store_verdicts(
                     )
                 continue
             fresh.append((position, item, _open_episode(session, item.candidate_id, who)))
-        lock_episodes(session, {episode_id for _, _, episode_id in fresh})
         for episode_id in sorted({e for _, _, e in fresh}):
             _check_rejections(session, episode_id, who, fresh, loc=loc)
         try:

@@ -1,5 +1,6 @@
-"""Fixtures for the API: an app on a real SQLite file per test, tokens, and a run whose
-episode 1 awaits verdicts on fake (but well-formed) trajectories."""
+"""Fixtures for the API: an app on a real store per test (a SQLite file, or the database of
+``WINNOW_TEST_DATABASE_URL``), tokens, and a run whose episode 1 awaits verdicts on fake (but
+well-formed) trajectories."""
 
 from __future__ import annotations
 
@@ -37,8 +38,14 @@ class Batch:
 
 
 @pytest.fixture
-def settings(data_dir):
-    return Settings(data_dir=data_dir, worker=False, default_run=False, replay=False)
+def settings(data_dir, store_url):
+    return Settings(
+        data_dir=data_dir,
+        database_url=store_url,
+        worker=False,
+        default_run=False,
+        replay=False,
+    )
 
 
 @pytest.fixture

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import sqlite3
-
 from fastapi.testclient import TestClient
+from sqlalchemy import MetaData, select
 
 from tests.server.conftest import bearer
 
@@ -31,10 +30,13 @@ def test_token_link_sets_a_cookie_that_signs_in(client, admin_token):
     assert TestClient(client.app).get("/?token=wrong", follow_redirects=False).status_code == 401
 
 
-def test_tokens_are_stored_hashed(client, admin_token, data_dir, make_labeler):
+def test_tokens_are_stored_hashed(client, admin_token, factory, make_labeler):
     labeler = make_labeler("ada")
-    with sqlite3.connect(data_dir / "winnow.db") as db:
-        dump = "\n".join(db.iterdump())
+    tables = MetaData()
+    with factory.kw["bind"].connect() as conn:
+        tables.reflect(conn)  # every table in the store, not only the models'
+        dump = "\n".join(repr(conn.execute(select(t)).all()) for t in tables.sorted_tables)
+    assert "ada" in dump  # the dump does hold the rows
     assert admin_token not in dump and labeler not in dump
 
 
@@ -135,9 +137,14 @@ def test_openapi_is_complete_with_examples(client):
     assert client.get("/docs").status_code == 200
 
 
-def test_winnow_token_mints_a_new_admin_link(data_dir, factory, admin_token, capsys):
+def test_winnow_token_mints_a_new_admin_link(
+    data_dir, store_url, factory, admin_token, capsys, monkeypatch
+):
     from server.auth import authenticate
     from server.cli import main
+
+    if store_url is not None:  # `winnow token` finds a database other than SQLite this way
+        monkeypatch.setenv("WINNOW_DATABASE_URL", store_url)
 
     assert main(["token", "--admin", "--data-dir", str(data_dir), "--port", "8123"]) == 0
     link = capsys.readouterr().out.strip()

@@ -18,10 +18,16 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_replay_link_for_visible_candidates(data_dir, factory, admin_token):
+def test_replay_link_for_visible_candidates(data_dir, store_url, factory, admin_token):
     batch = make_batch(factory, data_dir)
     port = _free_port()
-    settings = Settings(data_dir=data_dir, worker=False, default_run=False, replay_port=port)
+    settings = Settings(
+        data_dir=data_dir,
+        database_url=store_url,
+        worker=False,
+        default_run=False,
+        replay_port=port,
+    )
     with TestClient(create_app(settings)) as client:
         client.headers["Authorization"] = f"Bearer {admin_token}"
         ids = batch.candidate_ids[:2]

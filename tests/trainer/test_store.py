@@ -1,9 +1,12 @@
-"""Tests of the store against a real SQLite file per test."""
+"""Tests of the store against a real SQLite file per test (or the database of
+``WINNOW_TEST_DATABASE_URL``, see tests/conftest.py)."""
 
 from __future__ import annotations
 
+import math
 import sqlite3
 import threading
+import time
 from collections.abc import Iterator
 from datetime import UTC
 from pathlib import Path
@@ -27,8 +30,8 @@ from trainer.types import (
 
 
 @pytest.fixture
-def engine(tmp_path: Path) -> Iterator[Engine]:
-    engine = store.make_engine(store.sqlite_url(tmp_path))
+def engine(tmp_path: Path, store_url: str | None) -> Iterator[Engine]:
+    engine = store.make_engine(store_url or store.sqlite_url(tmp_path))
     yield engine
     engine.dispose()
 
@@ -88,6 +91,7 @@ def count_rows(factory: sessionmaker[Session], model: type) -> int:
 # --- engine -------------------------------------------------------------------------------
 
 
+@pytest.mark.sqlite_only
 def test_sqlite_file_in_wal_mode_with_foreign_keys(engine: Engine, tmp_path: Path) -> None:
     assert store.sqlite_url(tmp_path) == f"sqlite:///{tmp_path}/winnow.db"
     assert (tmp_path / "winnow.db").is_file()
@@ -98,6 +102,7 @@ def test_sqlite_file_in_wal_mode_with_foreign_keys(engine: Engine, tmp_path: Pat
         assert conn.exec_driver_sql("PRAGMA synchronous").scalar() == 1  # NORMAL
 
 
+@pytest.mark.sqlite_only
 def test_transactions_take_the_write_lock_at_begin(
     engine: Engine, factory: sessionmaker[Session], tmp_path: Path
 ) -> None:
@@ -113,6 +118,38 @@ def test_transactions_take_the_write_lock_at_begin(
             other.execute("ROLLBACK")
     finally:
         other.close()
+
+
+def test_processes_starting_together_make_the_tables_once(
+    tmp_path: Path, store_url: str | None
+) -> None:
+    url = store_url or store.sqlite_url(tmp_path / "fresh")
+    if store_url is not None:  # start from an empty database
+        empty = store.make_engine(url)
+        store.Base.metadata.drop_all(empty)
+        empty.dispose()
+    barrier = threading.Barrier(4)
+    errors: list[BaseException] = []
+
+    def start() -> None:
+        barrier.wait()
+        try:
+            store.make_engine(url).dispose()
+        except BaseException as error:  # reported by the main thread
+            errors.append(error)
+
+    threads = [threading.Thread(target=start) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=30)
+    assert errors == []
+    engine = store.make_engine(url)
+    try:
+        with store.session_factory(engine).begin() as session:
+            assert store.list_runs(session) == []
+    finally:
+        engine.dispose()
 
 
 # --- round trip ---------------------------------------------------------------------------
@@ -448,3 +485,122 @@ def test_delete_episode_candidates_removes_verdicts_and_selections(
         assert store.get_episode_by_id(session, episode_id) is not None
     assert count_rows(factory, VerdictRow) == 1
     assert count_rows(factory, SelectionRow) == 1
+
+
+# --- concurrent "look, then add" writes ---------------------------------------------------
+
+
+def race(factory: sessionmaker[Session], write) -> dict:
+    """``write(session)`` in two transactions: the second starts while the first, which has
+    written but not committed, is open, and waits on it; then the first commits.
+
+    On SQLite the second waits at ``BEGIN IMMEDIATE``, so it sees the first's rows; on
+    PostgreSQL it looks first, sees nothing, and waits on the unique key when it inserts.
+
+    Returns:
+        ``{"value": ...}`` or ``{"error": ...}`` from the second transaction.
+    """
+    engine = factory.kw["bind"]
+    outcome: dict = {}
+
+    def second() -> None:
+        try:
+            with factory.begin() as session:
+                outcome["value"] = write(session)
+        except Exception as error:  # reported by the main thread
+            outcome["error"] = error
+
+    thread = threading.Thread(target=second)
+    with factory.begin() as session:
+        write(session)
+        thread.start()
+        if engine.dialect.name == "postgresql":
+            with engine.connect() as watcher:
+                waiting = text(
+                    "SELECT count(*) FROM pg_stat_activity WHERE wait_event_type = 'Lock'"
+                    " AND datname = current_database()"
+                )
+                deadline = time.monotonic() + 10
+                while not watcher.execute(waiting).scalar() and time.monotonic() < deadline:
+                    watcher.rollback()  # a transaction sees one snapshot of pg_stat_activity
+                    time.sleep(0.01)
+                assert time.monotonic() < deadline, "the second transaction never waited"
+        else:
+            time.sleep(0.3)  # the second is blocked in BEGIN IMMEDIATE (busy_timeout 10 s)
+    thread.join(timeout=30)
+    assert not thread.is_alive() and outcome
+    return outcome
+
+
+def test_a_key_stored_concurrently_is_replayed_or_retried(
+    factory: sessionmaker[Session], episode_id: int
+) -> None:
+    (alice,) = labeler_ids(factory, "alice")
+    cand = candidate_ids(factory, episode_id)[0]
+    verdict = VerdictCreate(cand, alice, Verdict.ACCEPT, idempotency_key="k1")
+    outcome = race(factory, lambda s: store.add_verdicts(s, [verdict]))
+    if factory.kw["bind"].dialect.name == "sqlite":
+        (replayed,) = outcome["value"]  # writers are serialized: the key was found
+    else:
+        assert isinstance(outcome.get("error"), store.IdempotencyRaceError), outcome
+        with factory.begin() as session:  # the retry finds the stored verdict
+            (replayed,) = store.add_verdicts(session, [verdict])
+    assert replayed.idempotency_key == "k1" and count_rows(factory, VerdictRow) == 1
+
+
+def test_concurrent_grants_labelers_settings_and_closures_do_not_clash(
+    factory: sessionmaker[Session], run_id: int, episode_id: int
+) -> None:
+    (alice,) = labeler_ids(factory, "alice")
+    assert "error" not in race(factory, lambda s: store.grant_run(s, alice, run_id))
+    with factory.begin() as session:
+        assert store.granted_run_ids(session, alice) == {run_id}
+
+    outcome = race(factory, lambda s: store.get_or_create_labeler(s, "bob", kind="human"))
+    assert count_rows(factory, LabelerRow) == 2 and outcome["value"].name == "bob"
+
+    outcome = race(factory, lambda s: store.set_labelers_per_candidate(s, run_id, 3))
+    assert "error" not in outcome
+    with factory.begin() as session:
+        assert store.labelers_per_candidate(session, run_id) == 3
+
+    assert "error" not in race(
+        factory, lambda s: store.close_episode(s, episode_id, closed_by=alice)
+    )
+
+    outcome = race(
+        factory, lambda s: store.create_labeler(s, "carol", role="labeler", token_hash="x")
+    )
+    assert isinstance(outcome.get("error"), store.NameTakenError), outcome
+    assert count_rows(factory, LabelerRow) == 3
+
+
+# --- values PostgreSQL treats differently -------------------------------------------------
+
+
+def test_64_bit_ids_are_looked_up_not_refused(factory: sessionmaker[Session]) -> None:
+    # PostgreSQL's INTEGER is 32-bit: a lookup of a larger id failed with "out of range".
+    for big in (2**31, 2**63 - 1):
+        with factory.begin() as session:
+            assert store.get_run(session, big) is None
+            assert store.get_candidate(session, big) is None
+            assert store.candidate_with_episode(session, big) is None
+            assert store.granted_run_ids(session, big) == set()
+            store.lock_episodes(session, {big})
+    with factory.begin() as session:
+        run = store.create_run(session, task="t", seed=2**40, config={}, artifacts_dir="a")
+    with factory.begin() as session:
+        assert store.get_run(session, run.id).seed == 2**40
+
+
+def test_non_finite_stats_are_stored(factory: sessionmaker[Session], episode_id: int) -> None:
+    stats = {"loss": math.nan, "bounds": [math.inf, -math.inf, 1.5], "n": 3}
+    with factory.begin() as session:
+        store.set_episode_state(session, episode_id, EpisodeState.SELECTED, stats=stats)
+    with factory.begin() as session:
+        stored = store.get_episode_by_id(session, episode_id).stats
+    assert stored["n"] == 3 and stored["bounds"][2] == 1.5
+    if factory.kw["bind"].dialect.name == "sqlite":  # SQLite keeps Python's NaN as is
+        assert math.isnan(stored["loss"]) and stored["bounds"][:2] == [math.inf, -math.inf]
+    else:  # JSON has no NaN: null instead of a refused row
+        assert stored["loss"] is None and stored["bounds"][:2] == [None, None]

@@ -48,6 +48,7 @@ from trainer.store.records import (
 )
 from trainer.store.repository import (
     IdempotencyConflictError,
+    IdempotencyRaceError,
     NotFoundError,
     add_candidates,
     add_verdicts,
@@ -79,6 +80,7 @@ __all__ = [
     "CandidateRecord",
     "EpisodeRecord",
     "IdempotencyConflictError",
+    "IdempotencyRaceError",
     "LabelerRecord",
     "LabelingStatus",
     "NameTakenError",

@@ -9,13 +9,12 @@ from __future__ import annotations
 import logging
 
 from sqlalchemy import delete, func, select
-from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from trainer.store.convert import labeler_record
 from trainer.store.models import LABELER_ROLES, LabelerRow, RunGrantRow, RunRow, utcnow
 from trainer.store.records import LabelerRecord
-from trainer.store.repository import NotFoundError
+from trainer.store.repository import NotFoundError, add_in_savepoint
 from trainer.types import LabelerKind
 
 logger = logging.getLogger(__name__)
@@ -44,12 +43,9 @@ def create_labeler(
     if session.scalar(select(LabelerRow.id).where(LabelerRow.name == name)) is not None:
         raise NameTakenError(f"a labeler called {name!r} exists")
     row = LabelerRow(name=name, kind=LabelerKind(kind), role=role, token_hash=token_hash)
-    session.add(row)
-    try:
-        with session.begin_nested():
-            session.flush()
-    except IntegrityError:
-        raise NameTakenError(f"a labeler called {name!r} exists") from None
+    # A concurrent transaction may take the name after the look above (on PostgreSQL).
+    if add_in_savepoint(session, row) is not None:
+        raise NameTakenError(f"a labeler called {name!r} exists")
     logger.info("created %s %d (%s)", role, row.id, name)
     return labeler_record(row)
 
@@ -128,8 +124,9 @@ def grant_run(session: Session, labeler_id: int, run_id: int) -> None:
         )
     )
     if exists is None:
-        session.add(RunGrantRow(labeler_id=labeler_id, run_id=run_id))
-        session.flush()
+        error = add_in_savepoint(session, RunGrantRow(labeler_id=labeler_id, run_id=run_id))
+        if error is not None and not has_grant(session, labeler_id, run_id):
+            raise error  # not a concurrent grant of the same run
 
 
 def revoke_grant(session: Session, labeler_id: int, run_id: int) -> bool:

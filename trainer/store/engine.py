@@ -1,16 +1,40 @@
 """Engine and session setup for the store: SQLite (WAL) by default, any SQLAlchemy URL.
 
+SQLite (one machine, the default), set on every connection:
+
+- ``journal_mode=WAL``: readers never block the writer and the writer never blocks readers.
+- ``busy_timeout=10000``: a writer waits up to 10 s for another connection's write lock
+  instead of failing with "database is locked".
+- ``BEGIN IMMEDIATE`` for writers (:func:`session_factory`): the write lock is taken at the
+  start, so two read-then-write transactions queue instead of deadlocking on the lock upgrade;
+  readers (``read_only=True``) use a deferred ``BEGIN`` and never wait for a writer.
+- ``synchronous=NORMAL``: a committed transaction survives a crash of the application
+  (``kill -9`` included); on power loss or an OS crash the last few committed transactions may
+  roll back; the database is never corrupted (``FULL`` would sync at every commit instead).
+- ``foreign_keys=ON``.
+
+PostgreSQL (``postgresql+psycopg://user:password@host:5432/db``) is the choice for several
+server processes or a worker on another machine: writers run concurrently at PostgreSQL's
+default READ COMMITTED and lock the rows they must (``FOR UPDATE``, see ``lock_episodes``)
+instead of the whole file; a "look, then add" write that loses a race to another transaction
+is handled where it happens (see ``add_in_savepoint`` and ``IdempotencyRaceError``). The
+tables are made under an advisory lock, so processes may start together; pooled connections
+are pinged before use, so a restarted database costs no failed request; JSON columns store NaN
+and infinities as null (PostgreSQL's ``json`` refuses them; SQLite keeps them).
+
 Nothing here runs at import time: the caller makes the engine (in the server's lifespan, or at
 the worker's entry point) and disposes of it.
 """
 
 from __future__ import annotations
 
+import json
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event, make_url
+from sqlalchemy import Engine, create_engine, event, func, make_url, select
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session, sessionmaker
 from sqlalchemy.pool import ConnectionPoolEntry
@@ -24,6 +48,8 @@ BUSY_TIMEOUT_MS = 10_000
 
 # Execution option read by the "begin" hook: how an SQLite transaction starts.
 SQLITE_BEGIN_OPTION = "winnow_sqlite_begin"
+# PostgreSQL advisory lock held while the tables are made ("winnow" in ASCII).
+SCHEMA_LOCK_KEY = 0x77696E6E6F77
 
 
 def sqlite_url(data_dir: Path) -> str:
@@ -35,7 +61,8 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
     """Make an engine for ``url`` and create the tables that are missing.
 
     For SQLite, every connection gets WAL journaling, foreign keys, a busy timeout and
-    ``synchronous=NORMAL``, and transactions start with ``BEGIN IMMEDIATE``.
+    ``synchronous=NORMAL``, and transactions start with ``BEGIN IMMEDIATE``; for PostgreSQL,
+    see the module docstring.
 
     Args:
         url: Any SQLAlchemy URL, e.g. from :func:`sqlite_url` or ``postgresql+psycopg://...``.
@@ -45,17 +72,46 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
         The engine; the caller disposes of it.
     """
     parsed = make_url(url)
-    is_sqlite = parsed.get_backend_name() == "sqlite"
+    backend = parsed.get_backend_name()
+    is_sqlite = backend == "sqlite"
     database = parsed.database or ""
     if is_sqlite and database and database != ":memory:" and not database.startswith("file:"):
         # SQLite creates the file but not its folder.
         Path(database).parent.mkdir(parents=True, exist_ok=True)
+    if backend == "postgresql":
+        kwargs.setdefault("pool_pre_ping", True)
+        kwargs.setdefault("json_serializer", finite_json_dumps)
     engine = create_engine(url, **kwargs)
     if is_sqlite:
         _configure_sqlite(engine)
-    Base.metadata.create_all(engine)
+        Base.metadata.create_all(engine)
+    elif backend == "postgresql":
+        # Server processes started together would race to make the tables, and all but one
+        # fail ("duplicate key ... pg_type"); PostgreSQL's DDL is transactional, so making
+        # them under a lock held to commit lets the others find them made.
+        with engine.begin() as conn:
+            conn.execute(select(func.pg_advisory_xact_lock(SCHEMA_LOCK_KEY)))
+            Base.metadata.create_all(conn)
+    else:
+        Base.metadata.create_all(engine)
     logger.info("store engine ready: %s", engine.url.render_as_string(hide_password=True))
     return engine
+
+
+def finite_json_dumps(value: Any) -> str:
+    """JSON text of ``value`` with every NaN or infinite float written as null (a worker's
+    stats may hold a NaN loss; PostgreSQL would refuse the whole row)."""
+    return json.dumps(_finite(value), allow_nan=False)
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(item) for item in value]
+    return value
 
 
 def session_factory(engine: Engine, *, read_only: bool = False) -> sessionmaker[Session]:

@@ -27,7 +27,7 @@ from trainer.store.models import (
     utcnow,
 )
 from trainer.store.records import CandidateRecord, EpisodeRecord, VerdictRecord
-from trainer.store.repository import NotFoundError, effective_verdicts
+from trainer.store.repository import NotFoundError, add_in_savepoint, effective_verdicts
 from trainer.types import CandidateSource, SelectionReason, Verdict
 
 DEFAULT_LABELERS_PER_CANDIDATE = 1
@@ -84,9 +84,15 @@ def set_labelers_per_candidate(session: Session, run_id: int, count: int) -> Non
         raise ValueError(f"labelers_per_candidate must be >= 1, got {count}")
     row = session.get(RunLabelingRow, run_id)
     if row is None:
-        session.add(RunLabelingRow(run_id=run_id, labelers_per_candidate=count))
-    else:
-        row.labelers_per_candidate = count
+        error = add_in_savepoint(
+            session, RunLabelingRow(run_id=run_id, labelers_per_candidate=count)
+        )
+        if error is None:
+            return
+        row = session.get(RunLabelingRow, run_id)  # a concurrent transaction added it
+        if row is None:
+            raise error
+    row.labelers_per_candidate = count
     session.flush()
 
 
@@ -112,10 +118,17 @@ def close_episode(session: Session, episode_id: int, *, closed_by: int | None) -
         raise NotFoundError(f"episodes id {episode_id} does not exist")
     row = session.get(EpisodeClosureRow, episode_id)
     if row is None:
-        session.add(EpisodeClosureRow(episode_id=episode_id, closed_by=closed_by))
-    else:  # a closure of an earlier, thrown-away batch of this episode: renew it
-        row.closed_by = closed_by
-        row.closed_at = utcnow()
+        error = add_in_savepoint(
+            session, EpisodeClosureRow(episode_id=episode_id, closed_by=closed_by)
+        )
+        if error is None:
+            return
+        row = session.get(EpisodeClosureRow, episode_id)  # a concurrent close added it
+        if row is None:
+            raise error
+    # A closure of an earlier, thrown-away batch of this episode, or a concurrent one: renew.
+    row.closed_by = closed_by
+    row.closed_at = utcnow()
     session.flush()
 
 
@@ -236,10 +249,14 @@ def verdicts_by_keys(session: Session, keys: set[str]) -> dict[str, VerdictRecor
 def lock_episodes(session: Session, episode_ids: set[int]) -> None:
     """Lock episode rows until the transaction ends (``FOR UPDATE``; SQLite's
     ``BEGIN IMMEDIATE`` already serializes writers), so that two concurrent batches cannot
-    both pass the half-rejected check."""
+    both pass the half-rejected check. Rows are locked in id order, so that two batches
+    spanning the same episodes cannot deadlock."""
     if episode_ids and session.get_bind().dialect.name != "sqlite":
         session.execute(
-            select(EpisodeRow.id).where(EpisodeRow.id.in_(episode_ids)).with_for_update()
+            select(EpisodeRow.id)
+            .where(EpisodeRow.id.in_(episode_ids))
+            .order_by(EpisodeRow.id)
+            .with_for_update()
         )
 
 

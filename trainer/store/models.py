@@ -13,6 +13,7 @@ from typing import Any
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
     CheckConstraint,
     DateTime,
     Dialect,
@@ -48,6 +49,11 @@ NAMING_CONVENTION = {
 
 LABELER_ROLES = ("admin", "labeler")
 ENUM_LENGTH = 32
+
+# Keys (and seeds) are 64-bit on every backend, as the API's ids are: BIGINT on PostgreSQL,
+# whose INTEGER is 32-bit and fails a lookup of a larger id with "integer out of range".
+# SQLite keeps INTEGER, which is 64-bit there and makes a primary key the rowid.
+ID = BigInteger().with_variant(Integer(), "sqlite")
 
 
 def utcnow() -> datetime:
@@ -110,9 +116,9 @@ class RunRow(Base):
 
     __tablename__ = "runs"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
     task: Mapped[str] = mapped_column(String(200))
-    seed: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(ID)
     # The frozen config the worker ran with, as JSON (STYLE.md 5).
     config: Mapped[dict[str, Any]] = mapped_column(JSON)
     state: Mapped[RunState] = mapped_column(enum_column(RunState, "run_state"))
@@ -128,8 +134,8 @@ class EpisodeRow(Base):
 
     __tablename__ = "episodes"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ID, ForeignKey("runs.id", ondelete="CASCADE"))
     index: Mapped[int] = mapped_column(Integer)
     state: Mapped[EpisodeState] = mapped_column(enum_column(EpisodeState, "episode_state"))
     stats: Mapped[dict[str, Any] | None] = mapped_column(JSON)
@@ -148,8 +154,8 @@ class CandidateRow(Base):
 
     __tablename__ = "candidates"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ID, ForeignKey("episodes.id", ondelete="CASCADE"))
     index: Mapped[int] = mapped_column(Integer)
     source: Mapped[CandidateSource] = mapped_column(enum_column(CandidateSource, "source"))
     # Path of the trajectory .npz, relative to the run's artifacts_dir.
@@ -180,7 +186,7 @@ class LabelerRow(Base):
 
     __tablename__ = "labelers"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
     name: Mapped[str] = mapped_column(String(200), unique=True)
     kind: Mapped[LabelerKind] = mapped_column(enum_column(LabelerKind, "labeler_kind"))
     role: Mapped[str] = mapped_column(String(20))
@@ -205,10 +211,10 @@ class VerdictRow(Base):
 
     __tablename__ = "verdicts"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    candidate_id: Mapped[int] = mapped_column(ForeignKey("candidates.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
+    candidate_id: Mapped[int] = mapped_column(ID, ForeignKey("candidates.id", ondelete="CASCADE"))
     # RESTRICT: a labeler with verdicts is revoked, never deleted.
-    labeler_id: Mapped[int] = mapped_column(ForeignKey("labelers.id", ondelete="RESTRICT"))
+    labeler_id: Mapped[int] = mapped_column(ID, ForeignKey("labelers.id", ondelete="RESTRICT"))
     verdict: Mapped[Verdict] = mapped_column(enum_column(Verdict, "verdict"))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     response_ms: Mapped[float | None] = mapped_column(Float)
@@ -225,10 +231,10 @@ class SelectionRow(Base):
 
     __tablename__ = "selections"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ID, ForeignKey("episodes.id", ondelete="CASCADE"))
     candidate_id: Mapped[int] = mapped_column(
-        ForeignKey("candidates.id", ondelete="CASCADE"), index=True
+        ID, ForeignKey("candidates.id", ondelete="CASCADE"), index=True
     )
     reason: Mapped[SelectionReason] = mapped_column(
         enum_column(SelectionReason, "selection_reason")
@@ -242,9 +248,9 @@ class RunGrantRow(Base):
 
     __tablename__ = "run_grants"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
-    labeler_id: Mapped[int] = mapped_column(ForeignKey("labelers.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(ID, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ID, ForeignKey("runs.id", ondelete="CASCADE"))
+    labeler_id: Mapped[int] = mapped_column(ID, ForeignKey("labelers.id", ondelete="CASCADE"))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
     __table_args__ = (UniqueConstraint("run_id", "labeler_id"),)
@@ -259,7 +265,9 @@ class RunLabelingRow(Base):
 
     __tablename__ = "run_labeling"
 
-    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True)
+    run_id: Mapped[int] = mapped_column(
+        ID, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    )
     labelers_per_candidate: Mapped[int] = mapped_column(Integer)
 
     __table_args__ = (
@@ -273,7 +281,9 @@ class EpisodeClosureRow(Base):
     __tablename__ = "episode_closures"
 
     episode_id: Mapped[int] = mapped_column(
-        ForeignKey("episodes.id", ondelete="CASCADE"), primary_key=True
+        ID, ForeignKey("episodes.id", ondelete="CASCADE"), primary_key=True
     )
-    closed_by: Mapped[int | None] = mapped_column(ForeignKey("labelers.id", ondelete="SET NULL"))
+    closed_by: Mapped[int | None] = mapped_column(
+        ID, ForeignKey("labelers.id", ondelete="SET NULL")
+    )
     closed_at: Mapped[datetime] = mapped_column(default=utcnow)

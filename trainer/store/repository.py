@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import Any, TypeVar, cast
 
 from sqlalchemy import CursorResult, Select, delete, func, select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from trainer.store.convert import (
@@ -62,6 +63,47 @@ class NotFoundError(LookupError):
 
 class IdempotencyConflictError(ValueError):
     """An idempotency key was reused for a different judgement."""
+
+
+class IdempotencyRaceError(RuntimeError):
+    """Another transaction stored the same idempotency key after this one looked it up.
+
+    Only on backends whose writers run concurrently (PostgreSQL): both transactions find no
+    stored key, and the second insert fails on the key's unique constraint once the first
+    commits. The transaction can no longer write: roll it back and run it again, and the
+    retry finds the stored verdict.
+    """
+
+
+VERDICT_KEY_CONSTRAINT = "uq_verdicts_idempotency_key"
+
+
+def _violates(error: IntegrityError, constraint: str, *, column: str) -> bool:
+    """Whether ``error`` is a violation of ``constraint`` (a unique key on ``column``).
+
+    PostgreSQL names the constraint; SQLite names only the column, as ``table.column``.
+    """
+    name = getattr(getattr(error.orig, "diag", None), "constraint_name", None)
+    return name == constraint if name is not None else column in str(error.orig)
+
+
+def add_in_savepoint(session: Session, row: Base) -> IntegrityError | None:
+    """Add and flush ``row`` inside a savepoint; the database's refusal, if it refused it.
+
+    For "look, then add" writes that a concurrent transaction may race. On PostgreSQL both
+    can miss each other's row, and the second insert fails on the unique key when the first
+    commits; any error aborts a PostgreSQL transaction, but rolling back to the savepoint
+    keeps it usable, so the caller can look again (at READ COMMITTED it now sees the row).
+    SQLite's writers are serialized (``BEGIN IMMEDIATE``), so there the race cannot happen.
+    """
+    try:
+        # The row is added inside the savepoint: begin_nested() flushes pending rows first.
+        with session.begin_nested():
+            session.add(row)
+            session.flush()
+    except IntegrityError as error:
+        return error
+    return None
 
 
 def _require(session: Session, model: type[RowT], row_id: int) -> RowT:
@@ -286,11 +328,16 @@ def get_or_create_labeler(
     """
     row = session.scalar(select(LabelerRow).where(LabelerRow.name == name))
     if row is None:
-        row = LabelerRow(name=name, kind=LabelerKind(kind), role=role)
-        session.add(row)
-        session.flush()
-        logger.info("created labeler %d (%s, %s, %s)", row.id, name, kind, role)
-    elif row.kind != kind or row.role != role:
+        new = LabelerRow(name=name, kind=LabelerKind(kind), role=role)
+        error = add_in_savepoint(session, new)
+        if error is None:
+            logger.info("created labeler %d (%s, %s, %s)", new.id, name, kind, role)
+            return labeler_record(new)
+        # Another transaction added the name since the look above: use its row.
+        row = session.scalar(select(LabelerRow).where(LabelerRow.name == name))
+        if row is None:
+            raise error
+    if row.kind != kind or row.role != role:
         logger.warning(
             "labeler %s exists as %s/%s, not %s/%s", name, row.kind, row.role, kind, role
         )
@@ -311,6 +358,8 @@ def add_verdicts(session: Session, verdicts: Sequence[VerdictCreate]) -> list[Ve
 
     Raises:
         IdempotencyConflictError: A stored key belongs to a different judgement.
+        IdempotencyRaceError: A concurrent transaction stored one of the keys first (not on
+            SQLite): roll back and retry.
         IntegrityError: From the database, e.g. an unknown candidate or labeler.
     """
     keys = {v.idempotency_key for v in verdicts if v.idempotency_key is not None}
@@ -343,7 +392,14 @@ def add_verdicts(session: Session, verdicts: Sequence[VerdictCreate]) -> list[Ve
         if v.idempotency_key is not None:
             by_key[v.idempotency_key] = row
         rows.append(row)
-    session.flush()
+    try:
+        session.flush()
+    except IntegrityError as error:
+        if keys and _violates(error, VERDICT_KEY_CONSTRAINT, column="verdicts.idempotency_key"):
+            raise IdempotencyRaceError(
+                "a concurrent request stored one of these idempotency keys first; retry"
+            ) from error
+        raise
     return [verdict_record(row) for row in rows]
 
 
