@@ -24,3 +24,58 @@ def test_killed_twice_while_working_the_run_still_ends_whole(data_dir):
     assert report.episodes_selected == len(report.batch_sizes)
     assert report.missing_files == []
     assert report.integrity == "ok"
+
+
+def test_a_crash_inside_the_batch_write_leaves_no_half_batch(factory, data_dir, monkeypatch):
+    """The batch is written in one transaction (its candidates, then the episode's state):
+    a crash between the two leaves no candidate at all, and the next start publishes the
+    episode's batch once, whole."""
+    import numpy as np
+
+    import trainer.worker as worker_module
+    from trainer.config import TransferConfig
+    from trainer.emulator import Emulator, EmulatorSettings
+    from trainer.labelers import EmulatorLabeler
+    from trainer.run import resume_or_create
+    from trainer.store import list_candidates, list_episodes
+    from trainer.types import EpisodeState
+    from trainer.worker import TransferWorker
+
+    config = TransferConfig(
+        task="mountaincar-two-peaks",
+        budget="smoke",
+        render=False,
+        emulator=EmulatorSettings(temperature=10.0),
+    )
+    run = resume_or_create(factory, config, data_dir)
+
+    def worker() -> TransferWorker:
+        emulator = Emulator(EmulatorSettings(temperature=10.0), np.random.default_rng(0))
+        return TransferWorker(
+            factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir
+        )
+
+    real = worker_module.set_episode_state
+
+    def crash_on_publish(session, episode_id, state, **kwargs):
+        if state is EpisodeState.AWAITING_VERDICTS:
+            session.flush()  # the candidates' rows are written, the transaction still open
+            raise SystemExit("kill -9 here")
+        return real(session, episode_id, state, **kwargs)
+
+    monkeypatch.setattr(worker_module, "set_episode_state", crash_on_publish)
+    with pytest.raises(SystemExit):
+        worker().run_all()
+    with factory.begin() as session:
+        _, one = list_episodes(session, run.id)
+        assert one.state is not EpisodeState.AWAITING_VERDICTS
+        assert list_candidates(session, one.id) == []  # rolled back with the state change
+    monkeypatch.setattr(worker_module, "set_episode_state", real)
+    worker().run_all()
+    with factory.begin() as session:
+        episodes = list_episodes(session, run.id)
+        assert [e.state for e in episodes] == [EpisodeState.SELECTED] * 3
+        for episode in episodes[1:]:
+            candidates = list_candidates(session, episode.id)
+            assert len(candidates) == 8
+            assert sorted(c.index for c in candidates) == list(range(8))
