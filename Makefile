@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 TASK   ?= reacher-two-targets
 TRAIN_TASK ?= mountaincar-two-peaks
 BUDGET ?= default
-APT_PACKAGES := libosmesa6 libgl1 libegl1 chromium
+APT_PACKAGES := libosmesa6 libgl1 libegl1 chromium firefox-esr nodejs
 
 .PHONY: setup system-packages postgres train serve test lint lint-docker clean
 
@@ -30,6 +30,7 @@ $(STAMP): pyproject.toml | system-packages
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -e ".[dev]"
+	command -v npm >/dev/null || { [ "$$(id -u)" = 0 ] && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq npm; } || echo "no npm: tests/e2e/test_firefox.py skips"; if command -v npm >/dev/null; then npm ci --no-audit --no-fund; fi
 	touch $(STAMP)
 
 train: setup

@@ -40,6 +40,15 @@ export const candidates = (episodeId) => api(`/api/episodes/${episodeId}/candida
 export const steps = (candidateId) => api(`/api/candidates/${candidateId}/steps`);
 export const history = (candidateId) => api(`/api/candidates/${candidateId}/verdicts`);
 export const replay = (ids) => api(`/api/replay?candidates=${ids.join(",")}`);
+export const closeEpisode = (id) => api(`/api/episodes/${id}/close`, { method: "POST" });
+export const tasks = () => api("/api/tasks");
+export const createRun = (body) => api("/api/runs", { method: "POST", body });
+export const runStats = (runId) => api(`/api/runs/${runId}/stats`);
+export const labelers = () => api("/api/labelers");
+export const createLabeler = (body) => api("/api/labelers", { method: "POST", body });
+export const newToken = (labelerId) => api(`/api/labelers/${labelerId}/token`, { method: "POST" });
+export const grantRun = (labelerId, runId) =>
+  api(`/api/labelers/${labelerId}/runs/${runId}`, { method: "PUT" });
 
 // A network failure (not an HTTP answer) is retried with the same idempotency key, so the
 // server stores the verdict once however many tries it takes.

@@ -1,11 +1,18 @@
-// The page: who is signed in, the runs, the open episode's labeling view, the curves.
-// Everything comes from the REST API, polled every 2 s; nothing is kept only in the tab.
+// The page: who is signed in, the runs, the open episode's labeling view, the curves, and
+// for admins the run and labeler forms. Everything comes from the REST API, polled every 2 s
+// (every 0.5 s while the next batch is awaited); nothing is kept only in the tab.
 
+import { AdminPanel } from "./admin.js";
 import * as api from "./api.js";
 import { renderDashboard } from "./dashboard.js";
 import { LabelingView } from "./labeling.js";
+import { Preloader } from "./preload.js";
 
 const POLL_MS = 2000;
+const SOON_POLL_MS = 500; // a batch is about to appear: pick it up as soon as it exists
+// `/?preload=off` shows a new batch at once and lets each clip stream (for comparisons).
+const PRELOAD = new URLSearchParams(window.location.search).get("preload") !== "off";
+const PRELOAD_WAIT_MS = 8000; // a stalled fetch must not hold the batch back: show it anyway
 // The states each admin action may start from (server/routes/runs.py TRANSITIONS).
 const ACTIONS = {
   pause: ["created", "running"],
@@ -14,7 +21,15 @@ const ACTIONS = {
 };
 const $ = (id) => document.getElementById(id);
 
-const page = { me: null, runs: [], runId: null, progress: new Map(), view: null };
+const page = {
+  me: null,
+  runs: [],
+  runId: null,
+  progress: new Map(),
+  view: null,
+  admin: null,
+  preloader: new Preloader(),
+};
 
 function progressText(episode) {
   if (!episode || episode.index === 0) return "";
@@ -98,10 +113,35 @@ async function refresh() {
   const episodes = run ? await api.episodes(run.id) : [];
   if (run) page.progress.set(run.id, episodes.at(-1));
   renderRuns();
-  renderDashboard($("charts"), episodes, page.me);
+  page.admin?.update(page.runs, page.runId);
+  const stats = run && page.me.role === "admin" ? await api.runStats(run.id) : null;
+  renderDashboard($("charts"), episodes, page.me, stats);
   const open = episodes.at(-1);
-  if (open?.state === "awaiting_verdicts" && !open.labeling.closed) await page.view.show(open);
-  else page.view.showState(run, open);
+  const awaiting = open?.state === "awaiting_verdicts" && !open.labeling.closed;
+  // Rendering is the short last step before a batch; a batch done here is selected soon.
+  const rendering = open?.state === "rendering";
+  if (awaiting) await showBatch(run, open);
+  else page.view.showState(run, open, { pollS: (rendering ? SOON_POLL_MS : POLL_MS) / 1000 });
+  page.soon = rendering || (awaiting && page.view.waiting);
+}
+
+// A new batch is shown once its clips are in memory (or failed to come), with the progress
+// on screen meanwhile; the batch on screen is only updated.
+async function showBatch(run, open) {
+  if (open.id === page.view.episodeId) return page.view.show(open, []);
+  const candidates = (await api.candidates(open.id)).filter((c) => c.source === "generated");
+  if (PRELOAD) {
+    const warm = page.preloader.warm(open.id, candidates, (done, total) =>
+      page.view.showState(run, open, {
+        detail: `Fetching the new batch: ${done} of ${total} clips.`,
+        pollS: null,
+      }),
+    );
+    await Promise.race([warm, new Promise((resolve) => setTimeout(resolve, PRELOAD_WAIT_MS))]);
+  }
+  if (page.runId !== run.id) return; // another run was chosen meanwhile
+  page.preloader.keepOnly(open.id);
+  await page.view.show(open, candidates);
 }
 
 async function poll() {
@@ -110,7 +150,7 @@ async function poll() {
   } catch (error) {
     page.view?.message(`Could not reach the server: ${error.message}`);
   }
-  setTimeout(poll, POLL_MS);
+  setTimeout(poll, page.soon ? SOON_POLL_MS : POLL_MS);
 }
 
 async function main() {
@@ -119,7 +159,13 @@ async function main() {
   page.view = new LabelingView(
     { grid: $("grid"), counter: $("counter"), state: $("episode-state"), message: $("message") },
     page.me,
+    (episodeId, candidateId) => page.preloader.urls(episodeId, candidateId),
   );
+  if (page.me.role === "admin") {
+    $("admin").hidden = false;
+    page.admin = new AdminPanel($("admin"), { onChange: () => refresh().catch(() => {}) });
+    page.admin.start();
+  }
   poll();
 }
 

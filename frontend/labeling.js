@@ -17,8 +17,9 @@ function el(tag, props = {}, ...children) {
 }
 
 export class LabelingView {
-  constructor({ grid, counter, state, message }, me) {
-    Object.assign(this, { grid, counter, stateLine: state, messageLine: message, me });
+  // preloaded(episodeId, candidateId) -> {clip, poster}: in-memory URLs of the batch, if any.
+  constructor({ grid, counter, state, message }, me, preloaded = () => ({})) {
+    Object.assign(this, { grid, counter, stateLine: state, messageLine: message, me, preloaded });
     this.episodeId = null;
     this.items = [];
     this.current = 0;
@@ -26,11 +27,14 @@ export class LabelingView {
     this.undoStack = [];
     this.labeling = null;
     this.inFlight = 0; // change of my rejections not yet answered by the server
+    this.submitted = false; // Enter pressed with every candidate judged by me
+    this.closeArmed = false; // an admin's first Enter on a batch others still judge
     document.addEventListener("keydown", (event) => this.onKey(event));
   }
 
   // While no batch awaits verdicts: say what the worker is doing, instead of a blank page.
-  showState(run, episode) {
+  // pollS: how often the page looks again (null: it is busy fetching, say nothing).
+  showState(run, episode, { detail = "", pollS = 2 } = {}) {
     this.episodeId = null;
     this.items = [];
     this.undoStack = [];
@@ -41,16 +45,20 @@ export class LabelingView {
     else if (!episode) text = `Run ${run.id} is ${run.state}: no episode yet.`;
     else if (episode.state === "awaiting_verdicts" && episode.labeling.closed)
       text = `Episode ${episode.index}: labeling closed, the worker is selecting.`;
+    else if (episode.state === "awaiting_verdicts")
+      text = `Episode ${episode.index}: a new batch of ${episode.labeling.candidates} is here.`;
     else {
       const why = BUSY[episode.state] ?? episode.state;
       text = `Episode ${episode.index}: ${why}. Run ${run.id} is ${run.state}.`;
     }
     const active = run && ["created", "running"].includes(run.state);
     this.stateLine.classList.toggle("busy", Boolean(active));
-    this.stateLine.textContent = text + (active ? " This page checks again every 2 s." : "");
+    const wait = active && pollS ? ` This page checks again every ${pollS} s.` : "";
+    this.stateLine.textContent = text + (detail ? ` ${detail}` : "") + wait;
   }
 
-  async show(episode) {
+  // The batch of an episode that awaits verdicts (``candidates``: its listing, generated ones).
+  async show(episode, candidates) {
     if (episode.id === this.episodeId) {
       this.updateCounter(episode.labeling);
       return;
@@ -58,17 +66,11 @@ export class LabelingView {
     this.episodeId = episode.id;
     this.labeling = episode.labeling;
     this.undoStack = [];
+    this.submitted = false;
+    this.closeArmed = false;
     this.stateLine.classList.remove("busy");
     this.stateLine.textContent = `Episode ${episode.index} awaits your verdicts.`;
     this.message("");
-    let candidates;
-    try {
-      candidates = (await api.candidates(episode.id)).filter((c) => c.source === "generated");
-    } catch (error) {
-      this.episodeId = null; // try again at the next poll
-      throw error;
-    }
-    if (this.episodeId !== episode.id) return; // another episode came meanwhile
     this.total = candidates.length;
     this.items = candidates.map((c, i) => this.card(c, i));
     this.grid.replaceChildren(...this.items.map((item) => item.card));
@@ -81,10 +83,11 @@ export class LabelingView {
 
   card(c, index) {
     const n = index + 1;
+    const warm = this.preloaded(this.episodeId, c.id);
     const media = c.clip_url
       ? el("video", {
-          src: c.clip_url,
-          poster: c.poster_url ?? "",
+          src: warm.clip ?? c.clip_url,
+          poster: warm.clip ? "" : (warm.poster ?? c.poster_url ?? ""),
           muted: true,
           loop: true,
           playsInline: true,
@@ -191,7 +194,12 @@ export class LabelingView {
   onKey(event) {
     if (!this.items.length || event.ctrlKey || event.metaKey || event.altKey) return;
     const target = event.target;
-    if (target.closest?.("input, textarea, select, table, nav")) return;
+    if (event.key === "Escape" && !target.closest?.("select")) {
+      // From anywhere on the page (a form, the runs table): back to the candidates.
+      this.focus(this.current);
+      return;
+    }
+    if (target.closest?.("input, textarea, select, table, nav, form, .admin")) return;
     const onControl = ["BUTTON", "A"].includes(target.tagName);
     const actions = {
       ArrowLeft: () => this.focus(this.current - 1),
@@ -203,10 +211,13 @@ export class LabelingView {
       a: () => this.judge(this.current, "accept"),
       r: () => this.judge(this.current, "reject"),
       u: () => this.undo(),
+      o: () => this.openReplay(this.items[this.current]),
       " ": () => this.togglePlay(),
+      Enter: () => this.submit(),
     };
     const action = actions[event.key];
-    if (!action || (event.key === " " && onControl)) return; // space on a button clicks it
+    // Space and Enter on a button click it.
+    if (!action || ([" ", "Enter"].includes(event.key) && onControl)) return;
     event.preventDefault();
     action();
   }
@@ -236,6 +247,60 @@ export class LabelingView {
     }
   }
 
+  // Enter: hand the batch in. Verdicts are stored as they are given, so with every candidate
+  // judged this only says so; an admin may close a batch that others are still judging.
+  async submit() {
+    const missing = this.items.findIndex((item) => item.verdict === null);
+    if (missing !== -1) {
+      const left = this.items.filter((item) => item.verdict === null).length;
+      this.message(`${left} candidate(s) still need your verdict: #${missing + 1} is next.`);
+      this.focus(missing);
+      return;
+    }
+    const l = this.labeling;
+    const others = l ? l.candidates - l.judged : 0;
+    if (l?.complete || others === 0) {
+      this.submitted = true;
+      this.message("Submitted: the next batch is fetched as soon as the worker has it.", {
+        info: true,
+      });
+      return;
+    }
+    if (this.me.role !== "admin") {
+      this.submitted = true;
+      this.message(
+        `Submitted: ${others} candidate(s) still wait for other labelers' verdicts.`,
+        { info: true },
+      );
+      return;
+    }
+    if (!this.closeArmed) {
+      this.closeArmed = true;
+      this.message(
+        `${others} candidate(s) still wait for other labelers. Press Enter again to close ` +
+          "the episode with the verdicts so far (unjudged candidates are skipped).",
+        { info: true },
+      );
+      return;
+    }
+    this.closeArmed = false;
+    try {
+      const episode = await api.closeEpisode(this.episodeId);
+      this.submitted = true;
+      this.updateCounter(episode.labeling);
+      this.message(`Episode ${episode.index} closed: the worker selects with these verdicts.`, {
+        info: true,
+      });
+    } catch (error) {
+      this.message(`Could not close the episode: ${error.message}`);
+    }
+  }
+
+  // True once this page has nothing left to do on the batch shown: the next one matters.
+  get waiting() {
+    return this.items.length > 0 && (this.submitted || Boolean(this.labeling?.complete));
+  }
+
   message(text, { info = false } = {}) {
     this.messageLine.textContent = text;
     this.messageLine.classList.toggle("info", info);
@@ -255,6 +320,7 @@ export class LabelingView {
       );
       return;
     }
+    this.closeArmed = false;
     const previous = item.verdict;
     const responseMs = index === this.current ? performance.now() - this.focusedAt : null;
     item.attempt += 1;
@@ -323,6 +389,7 @@ export class LabelingView {
   }
 
   openReplay(item) {
+    if (!item) return;
     // Open the tab now, inside the click, so that popup blockers let it through.
     const tab = window.open("about:blank", "_blank");
     api.replay([item.c.id]).then(

@@ -30,6 +30,7 @@ from server.routes import (
     labelers,
     replay,
     runs,
+    stats,
     verdicts,
 )
 from server.routes.replay import replay_loader
@@ -178,7 +179,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         openapi_url=None,
     )
     app.state.settings = settings
-    for router in (health, runs, episodes, candidates, verdicts, labelers, export, replay):
+    for router in (health, runs, episodes, candidates, verdicts, labelers, export, replay, stats):
         app.include_router(router.router)
     document_errors(app)
     app.add_exception_handler(RequestValidationError, validation_error)

@@ -242,3 +242,58 @@ class Me(BaseModel):
     name: str
     role: str
     run_ids: list[int] | None = Field(description="Granted runs (None for admins: all).")
+
+
+class ReferencesPublic(BaseModel):
+    """True target costs of the fixed policies a transfer is scored against (admins only)."""
+
+    basic_expert: float = Field(description="C_tar of the basic expert that made the demos.")
+    oracle: float = Field(description="C_tar of PPO trained directly on the target cost.")
+
+
+class TaskPublic(BaseModel):
+    """A registered task, as the page's run form offers it."""
+
+    name: str
+    description: str
+    demos: bool = Field(description="Demonstrations are shipped (a run needs them).")
+    references: ReferencesPublic | None = Field(
+        description="From the task's shipped experts.json; admins only."
+    )
+
+
+class LabelerStatsPublic(BaseModel):
+    """One labeler's judgements in a run."""
+
+    labeler_id: int
+    name: str
+    candidates: int = Field(description="Candidates with this labeler's verdict.")
+    accepted: int
+    rejected: int
+    judgements: int = Field(description="Verdicts given, changes included.")
+    median_response_ms: float | None = Field(description="Over judgements with a time.")
+
+
+class AgreementPublic(BaseModel):
+    """How often two labelers gave the same (latest) verdict on the candidates both judged."""
+
+    labeler_a: int
+    labeler_b: int
+    joint: int = Field(description="Candidates both labelers judged.")
+    agreed: int
+    fraction: float | None = Field(description="agreed / joint; None when nothing is joint.")
+
+
+class RunStatsPublic(BaseModel):
+    """Per-labeler counts, response times and agreement of a run, for admins."""
+
+    run_id: int
+    task: str
+    labelers: list[LabelerStatsPublic]
+    agreement: list[AgreementPublic] = Field(description="One entry per pair of labelers.")
+    overall_agreement: float | None = Field(
+        description="Agreeing pairs over all jointly judged (candidate, pair of labelers)."
+    )
+    references: ReferencesPublic | None = Field(
+        description="Basic expert and oracle target costs of the task, if shipped."
+    )

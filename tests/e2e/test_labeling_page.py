@@ -2,32 +2,18 @@
 uvicorn on loopback with a batch of 8 candidates (real H.264 clips of a moving dot).
 
 Sign in by the token link, judge the whole batch with the keyboard only, and check through the
-API that every verdict landed, with its response time and idempotency key. Screenshots of the
-labeling view go to ``docs/screenshots/``.
+API that every verdict landed, with its response time and idempotency key. (The README's
+screenshots come from real rendered clips, in ``test_serve_page.py``; these go to a temporary
+folder, for a look when a test fails.)
 """
 
 from __future__ import annotations
 
-import socket
-import threading
 import time
-from pathlib import Path
 
-import numpy as np
 import pytest
 
-CHROMIUM = Path("/usr/bin/chromium")
-SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from tests.e2e.conftest import ARGS, CHROMIUM
 
 pytestmark = pytest.mark.slow
 if not CHROMIUM.exists():
@@ -35,79 +21,9 @@ if not CHROMIUM.exists():
 sync_api = pytest.importorskip("playwright.sync_api", reason="pip install playwright")
 
 
-def dot_frames(seed: int, n: int = 30, size: int = 96) -> list[np.ndarray]:
-    """A dot crossing a grey square: enough of a clip for a browser to decode and loop."""
-    rng = np.random.default_rng(seed)
-    start, speed = rng.uniform(10, size - 10, 2), rng.uniform(-2, 2, 2)
-    frames = []
-    for t in range(n):
-        frame = np.full((size, size, 3), 60, np.uint8)
-        x, y = np.clip(start + speed * t, 6, size - 6).astype(int)
-        frame[y - 5 : y + 5, x - 5 : x + 5] = (230, 200, 40)
-        frames.append(frame)
-    return frames
-
-
-def real_clips(factory, data_dir, batch) -> None:
-    """Replace the fixture's placeholder clip bytes by real H.264 clips and JPEG posters."""
-    from trainer.render.clip import write_clip
-    from trainer.store import get_candidate, get_episode_by_id, get_run
-
-    with factory.begin() as session:
-        run = get_run(session, get_episode_by_id(session, batch.episode_id).run_id)
-        rows = [get_candidate(session, i) for i in batch.candidate_ids]
-    for row in rows:
-        root = data_dir / run.artifacts_dir
-        write_clip(
-            dot_frames(row.index),
-            mp4_path=root / row.clip_path,
-            poster_path=root / row.poster_path,
-            fps=15,
-            crf=30,
-        )
-
-
-class LiveServer:
-    """uvicorn on 127.0.0.1 in a thread, stopped when the context ends."""
-
-    def __init__(self, app) -> None:
-        import uvicorn
-
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            self.port = probe.getsockname()[1]
-        config = uvicorn.Config(app, host="127.0.0.1", port=self.port, log_level="warning")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-        self.url = f"http://127.0.0.1:{self.port}"
-
-    def __enter__(self) -> LiveServer:
-        self.thread.start()
-        deadline = time.monotonic() + 20
-        while not self.server.started:
-            if time.monotonic() > deadline or not self.thread.is_alive():
-                raise RuntimeError("uvicorn did not start")
-            time.sleep(0.05)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=20)
-
-
 @pytest.fixture
-def live(factory, data_dir, tmp_path):
-    from server.app import create_app
-    from server.auth import ensure_admin
-    from server.settings import Settings
-    from tests.server.conftest import make_batch
-
-    token = ensure_admin(factory)
-    batch = make_batch(factory, data_dir)
-    real_clips(factory, data_dir, batch)
-    settings = Settings(data_dir=data_dir, worker=False, default_run=False, replay=False)
-    with LiveServer(create_app(settings)) as server:
-        yield server, token, batch
+def shots(tmp_path):
+    return tmp_path / "screenshots"
 
 
 @pytest.fixture
@@ -120,13 +36,17 @@ def page(tmp_path):
             headless=True,
             viewport={"width": 1280, "height": 800},
         )
+        errors: list[str] = []
         try:
-            yield context.new_page()
+            page = context.new_page()
+            page.on("pageerror", lambda error: errors.append(str(error)))
+            yield page
+            assert not errors, errors  # no uncaught exception in the page's modules
         finally:
             context.close()
 
 
-def test_a_batch_judged_with_the_keyboard_only(live, page, factory):
+def test_a_batch_judged_with_the_keyboard_only(live, page, factory, shots):
     import httpx
 
     server, token, batch = live
@@ -140,7 +60,7 @@ def test_a_batch_judged_with_the_keyboard_only(live, page, factory):
     expect(cards.nth(0)).to_be_focused()
     first_clip = page.locator("#grid video").first
     first_clip.evaluate("v => v.readyState >= 1 || new Promise(r => (v.onloadeddata = r))")
-    page.screenshot(path=str(SCREENSHOTS / "labeling-view.png"))
+    page.screenshot(path=str(shots / "labeling-view.png"))
 
     paused = first_clip.evaluate("v => v.paused")
     page.keyboard.press(" ")  # space plays or pauses the focused clip
@@ -164,10 +84,10 @@ def test_a_batch_judged_with_the_keyboard_only(live, page, factory):
     page.keyboard.press("u")  # undo the last accept: the focus goes back to it
     expect(page.locator("#message")).to_contain_text("stays stored")
     expect(cards.nth(7)).to_be_focused()
-    page.screenshot(path=str(SCREENSHOTS / "labeling-judged.png"))
+    page.screenshot(path=str(shots / "labeling-judged.png"))
     page.set_viewport_size({"width": 820, "height": 1180})  # a tablet, upright
     expect(cards.nth(0)).to_be_visible()
-    page.screenshot(path=str(SCREENSHOTS / "labeling-tablet.png"))
+    page.screenshot(path=str(shots / "labeling-tablet.png"))
 
     api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
     me = api.get("/api/me").json()["id"]
@@ -195,10 +115,14 @@ def test_a_batch_judged_with_the_keyboard_only(live, page, factory):
     expect(page.locator("#episode-state")).to_contain_text("Episode 2: The worker is training")
     expect(cards).to_have_count(0)
     charts = page.locator("#charts figure")
-    expect(charts).to_have_count(2)
+    expect(charts).to_have_count(4)  # rejection rate, accepted, target return, labelers
     expect(charts.nth(0).locator("title")).to_contain_text("episode 1: 0.500")
-    expect(charts.nth(1).locator("title")).to_contain_text("episode 1: 5.00")
-    page.locator(".dashboard").screenshot(path=str(SCREENSHOTS / "dashboard.png"))
+    expect(charts.nth(1).locator("title")).to_contain_text("episode 1: 4.00")
+    expect(charts.nth(2).locator("title")).to_contain_text("episode 1: -5.00")
+    expect(charts.nth(2).locator("title")).to_contain_text("oracle (PPO on c_tar) -42.4")
+    expect(page.locator("#labeler-stats tbody tr")).to_have_count(1)
+    expect(page.locator("#labeler-stats tbody tr td").nth(1)).to_have_text("8")
+    page.locator(".dashboard").screenshot(path=str(shots / "dashboard.png"))
 
 
 def test_a_labeler_signs_in_with_the_form_and_gets_no_admin_controls(live, page, factory):
@@ -219,5 +143,103 @@ def test_a_labeler_signs_in_with_the_form_and_gets_no_admin_controls(live, page,
     expect(page.locator("#runs tbody tr")).to_have_count(1)
     expect(page.get_by_role("button", name=f"Label run {batch.run_id}")).to_be_visible()
     expect(page.get_by_role("button", name=f"Pause run {batch.run_id}")).to_have_count(0)
-    expect(page.locator("#charts figure")).to_have_count(1)  # no true costs for labelers
+    expect(page.locator("#charts figure")).to_have_count(2)  # no true costs for labelers
+    expect(page.locator("#admin")).to_be_hidden()
     assert token not in page.url
+
+
+FOCUS_PROBE = """() => {
+  const el = document.activeElement;
+  const style = getComputedStyle(el);
+  const byId = (ids) =>
+    ids.split(/\\s+/).map((id) => document.getElementById(id)?.textContent ?? "").join(" ");
+  window.__seen = window.__seen ?? new Map(); // element -> a number, to know it again
+  if (!window.__seen.has(el)) window.__seen.set(el, window.__seen.size);
+  const name =
+    el.getAttribute("aria-label") ||
+    (el.getAttribute("aria-labelledby") && byId(el.getAttribute("aria-labelledby"))) ||
+    (el.labels && el.labels.length ? el.labels[0].textContent : "") ||
+    el.textContent ||
+    el.title || "";
+  return {
+    key: `${window.__seen.get(el)}:${el.id || el.tagName}`,
+    tag: el.tagName,
+    name: name.trim(),
+    outline: style.outlineStyle,
+    width: parseFloat(style.outlineWidth),
+    visible: el.matches(":focus-visible"),
+  };
+}"""
+
+# The enabled, shown controls that Tab never reached (by id, or tag and text). The cards are
+# one roving stop (only the current card is in the tab order, and it moves with the focus).
+MISSED = """() => [...document.querySelectorAll('a[href], button, input, select, [tabindex="0"]')]
+  .filter((el) => !el.matches("#grid .card"))
+  .filter((el) => !el.disabled && el.offsetParent !== null && el.tabIndex >= 0)
+  .filter((el) => !window.__seen.has(el))
+  .map((el) => el.id || `${el.tagName}: ${el.textContent.trim().slice(0, 40)}`)"""
+
+
+def test_every_control_is_reachable_by_tab_labelled_and_visibly_focused(live, page):
+    """Tab round the whole page: every control (admin forms included) once, then back."""
+    server, token, batch = live
+    expect = sync_api.expect
+    page.goto(f"{server.url}/?token={token}")
+    expect(page.locator("#grid .card")).to_have_count(len(batch.candidate_ids))
+    expect(page.locator("#labelers tbody tr")).to_have_count(1)
+    expect(page.locator('#run-task option[value="mountaincar-two-peaks"]')).to_be_attached()
+    page.locator("#runs").evaluate(
+        "t => { window.__redraws = 0; new MutationObserver(() => window.__redraws++)"
+        ".observe(t.tBodies[0], { childList: true }); }"
+    )
+    page.get_by_role("link", name="API docs").focus()  # the first control of the page
+    reached: dict[str, dict] = {}
+    for _ in range(120):
+        page.keyboard.press("Tab")
+        seen = page.evaluate(FOCUS_PROBE)
+        if seen["key"] in reached:  # round the page once, wrapping past its end
+            break
+        if seen["tag"] != "BODY":
+            reached[seen["key"]] = seen
+    assert page.evaluate(MISSED) == []  # every enabled, shown control, once
+    assert page.evaluate("window.__redraws") == 0  # (a redraw would move the focus)
+    assert [s["name"] for s in reached.values() if s["tag"] == "ARTICLE"] == ["Candidate 1 of 8"]
+    ids = {s["key"].split(":", 1)[1] for s in reached.values()}
+    assert {"run-task", "run-budget", "run-seed", "run-lpc", "run-render", "lab-name"} <= ids
+    unnamed = [s for s in reached.values() if not s["name"]]
+    assert not unnamed
+    unfocused = [s for s in reached.values() if s["outline"] == "none" or s["width"] < 2]
+    assert not unfocused, unfocused
+    assert all(s["visible"] for s in reached.values())
+    names = {s["name"] for s in reached.values()}
+    assert {"Create run", "Create labeler and sign-in link", "Accept candidate 1"} <= names
+
+
+def test_the_admin_forms_report_a_refusal_and_a_new_run(live, page):
+    server, token, batch = live
+    expect = sync_api.expect
+    page.goto(f"{server.url}/?token={token}")
+    expect(page.locator("#grid .card")).to_have_count(len(batch.candidate_ids))
+    page.locator("#lab-name").fill("admin")  # taken: the server's 409 is shown, no link
+    page.locator("#lab-name").press("Enter")
+    result = page.locator("#labeler-result")
+    expect(result).to_contain_text("Could not create the labeler")
+    expect(result).to_contain_text("admin")
+    expect(result).to_have_class("result error")
+    expect(page.locator("#link-out")).to_be_hidden()
+    page.locator("#run-task").select_option("reacher-two-targets")
+    page.locator("#run-seed").fill("7")
+    page.get_by_role("button", name="Create run").click()
+    expect(page.locator("#run-result")).to_contain_text("Run #2 of reacher-two-targets")
+    expect(page.locator("#runs tbody tr")).to_have_count(2)
+    expect(page.locator("#lab-run option")).to_have_count(3)  # none, run 1, run 2
+    import httpx
+
+    api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
+    made = api.get("/api/runs/2").json()
+    assert (made["task"], made["seed"], made["budget"], made["state"]) == (
+        "reacher-two-targets",
+        7,
+        "default",
+        "created",
+    )

@@ -3,6 +3,7 @@ its static files with the right content types; the ES modules parse."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 
@@ -120,3 +121,29 @@ def test_without_the_frontend_files_the_api_still_serves(
         assert browser.get("/", params={"token": admin_token}).status_code == 200
         assert browser.get("/api/me").json()["role"] == "admin"
         assert browser.get("/static/app.js").status_code == 404
+
+
+def test_every_element_the_modules_look_up_is_in_the_page():
+    """``$("id")`` in app.js and ``$(root, "#id")`` in admin.js name elements of index.html."""
+    html = (FRONTEND / "index.html").read_text()
+    ids = set(re.findall(r'\bid="([\w-]+)"', html))
+    wanted = set(re.findall(r'\$\("([\w-]+)"\)', (FRONTEND / "app.js").read_text()))
+    wanted |= set(re.findall(r'\$\(\w+(?:\.\w+)?, "#([\w-]+)', (FRONTEND / "admin.js").read_text()))
+    assert {"grid", "admin", "new-run", "link-url", "labelers"} <= wanted
+    assert wanted <= ids, wanted - ids
+
+
+def test_the_page_shows_every_key_and_hides_the_admin_forms_until_signed_in_as_admin():
+    html = (FRONTEND / "index.html").read_text()
+    keys = html[html.index('class="keys"') : html.index("</aside>")]
+    for key in ("←", "→", "a</kbd> accept", "r</kbd> reject", "space", "u</kbd> undo"):
+        assert key in keys
+    for key in ("o</kbd> 3D replay", "Enter</kbd> submit", "Esc</kbd> back"):
+        assert key in keys
+    assert '<section id="admin" class="admin" aria-labelledby="admin-title" hidden>' in html
+    # Every form control of the page has a <label for=...>, or sits inside its label.
+    controls = set(re.findall(r'<(?:input|select)[^>]*\bid="([\w-]+)"', html))
+    labelled = set(re.findall(r'<label[^>]*\bfor="([\w-]+)"', html))
+    wrapped = set(re.findall(r'<label[^>]*>\s*<input[^>]*\bid="([\w-]+)"', html))
+    assert wrapped == {"run-render"}
+    assert controls - wrapped <= labelled, controls - wrapped - labelled
