@@ -26,6 +26,7 @@ from pathlib import Path
 import httpx
 
 ROOT = Path(__file__).resolve().parent.parent
+MIB = 1 << 20
 
 
 def free_port() -> int:
@@ -470,3 +471,30 @@ def worker_crash_run(
                     report.missing_files.append(str(rel))
     report.expected_batch = expected
     return report
+
+
+def chunks(total: int, size: int = MIB):
+    """A streamed (chunked) body of ``total`` bytes, made as it is sent."""
+    block = b"[" + b"1," * (size // 2 - 1) + b"1"
+    sent = 0
+    while sent < total:
+        piece = block[: min(size, total - sent)]
+        sent += len(piece)
+        yield piece
+
+
+def declared_body(port: int, route: str, token: str, length: int) -> tuple[int, bytes]:
+    """Send headers declaring a body of ``length`` bytes and only 1 KiB of it; the answer."""
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+        head = (
+            f"POST {route} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
+            f"Content-Type: application/json\r\nContent-Length: {length}\r\n\r\n"
+        )
+        sock.sendall(head.encode() + b"[" * 1024)
+        answer = b""
+        while b"\r\n\r\n" not in answer or not answer.rstrip().endswith(b"}"):
+            piece = sock.recv(65536)
+            if not piece:
+                break
+            answer += piece
+    return int(answer.split(b" ", 2)[1]), answer

@@ -6,45 +6,16 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 
 import httpx
 import pytest
 
-from tests.loadgen import ServerProcess, prepare_store
+from tests.loadgen import MIB, ServerProcess, chunks, declared_body, prepare_store
 from tests.server.conftest import bearer
 from tests.server.test_auth_matrix import World, snapshot
 from tests.server.test_auth_matrix import world as world  # the fixture, shared
 
 URL = os.environ.get("WINNOW_TEST_DATABASE_URL")
-MIB = 1 << 20
-
-
-def chunks(total: int, size: int = MIB):
-    """A streamed (chunked) body of ``total`` bytes, made as it is sent."""
-    block = b"[" + b"1," * (size // 2 - 1) + b"1"
-    sent = 0
-    while sent < total:
-        piece = block[: min(size, total - sent)]
-        sent += len(piece)
-        yield piece
-
-
-def declared(port: int, route: str, token: str, length: int) -> tuple[int, bytes]:
-    """Send headers declaring a body of ``length`` bytes and only 1 KiB of it; the answer."""
-    with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
-        head = (
-            f"POST {route} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
-            f"Content-Type: application/json\r\nContent-Length: {length}\r\n\r\n"
-        )
-        sock.sendall(head.encode() + b"[" * 1024)
-        answer = b""
-        while b"\r\n\r\n" not in answer or not answer.rstrip().endswith(b"}"):
-            piece = sock.recv(65536)
-            if not piece:
-                break
-            answer += piece
-    return int(answer.split(b" ", 2)[1]), answer
 
 
 @pytest.mark.slow
@@ -63,7 +34,7 @@ def test_bodies_of_1_mib_to_1_gib_get_413_and_the_server_does_not_grow(tmp_path)
         for size in (MIB + 1, 64 * MIB, 1024 * MIB):
             for route in ("/api/verdicts", "/api/verdicts/batch", "/api/runs"):
                 # Declared: refused from the headers alone, the body never read.
-                code, answer = declared(server.port, route, token, size)
+                code, answer = declared_body(server.port, route, token, size)
                 assert code == 413 and b"over" in answer, (size, route, answer[:300])
                 # Streamed (chunked, no length): counted as it arrives, refused past 1 MiB.
                 try:
