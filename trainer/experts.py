@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -51,24 +52,28 @@ def train_ppo(
     eval_every: int = 25_000,
     eval_episodes: int = 10,
     progress: bool = False,
+    init: Callable[[PPO], object] | None = None,
 ) -> tuple[PPO, list[CurvePoint]]:
-    """Train SB3 PPO on reward ``-cost`` and record its learning curve on that cost."""
+    """Train SB3 PPO on reward ``-cost`` and record its learning curve on that cost.
+
+    ``init`` runs on the fresh model before training (e.g. behaviour cloning on ``B_0``, for
+    the BC-pretrain-then-fine-tune baseline); the curve then starts with its cost at step 0.
+    """
     cfg = task.expert_ppo
     env = make_vec_env(lambda: CostReward(task.make_env(), cost), n_envs=cfg.n_envs, seed=seed)
     model = new_ppo(env, cfg, seed=seed, ent_coef=cfg.ent_coef)
     curve: list[CurvePoint] = []
-    best: list = [np.inf, None]
     rng = np.random.default_rng(seed + 10_000)
+    if init is not None:
+        init(model)
+        curve.append(CurvePoint(0, _policy_cost(task, model, cost, eval_episodes, rng)))
+    best: list = [np.inf, None]
+    offset = len(curve)
 
     class _Curve(BaseCallback):
         def _on_step(self) -> bool:
-            if self.num_timesteps // eval_every > len(curve):
-                trajs = rollout(
-                    task, sb3_actor(model.policy, deterministic=True), eval_episodes, rng
-                )
-                obs = np.concatenate([t.obs[:-1] for t in trajs])
-                act = np.concatenate([t.actions for t in trajs])
-                mean = float(cost(obs, act).sum() / eval_episodes)
+            if self.num_timesteps // eval_every > len(curve) - offset:
+                mean = _policy_cost(task, model, cost, eval_episodes, rng)
                 curve.append(CurvePoint(self.num_timesteps, mean))
                 if mean < best[0]:  # keep the best evaluated policy (PPO can oscillate)
                     best[:] = [mean, copy.deepcopy(model.policy.state_dict())]
@@ -84,6 +89,16 @@ def train_ppo(
     if best[1] is not None:
         model.policy.load_state_dict(best[1])
     return model, curve
+
+
+def _policy_cost(
+    task: Task, model: PPO, cost: CostFn, episodes: int, rng: np.random.Generator
+) -> float:
+    """Mean trajectory cost of the deterministic policy."""
+    trajs = rollout(task, sb3_actor(model.policy, deterministic=True), episodes, rng)
+    obs = np.concatenate([t.obs[:-1] for t in trajs])
+    act = np.concatenate([t.actions for t in trajs])
+    return float(cost(obs, act).sum() / episodes)
 
 
 def record_demos(

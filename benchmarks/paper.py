@@ -1,0 +1,344 @@
+"""The paper's experiments, one command per figure; each resumes where it was interrupted
+(finished runs are kept under ``--out`` and reused) and prints a markdown section for
+``benchmarks/RESULTS.md`` with the budget, the number of seeds and the wall time, next to a
+PNG plot in ``benchmarks/figures/``.
+
+    python benchmarks/paper.py transfer  --tasks mountaincar-two-peaks reacher-two-targets
+    python benchmarks/paper.py baselines --tasks mountaincar-two-peaks
+    python benchmarks/paper.py sloppy    --task mountaincar-two-peaks
+
+* ``transfer``: Winnow's transfer from verdicts only (the emulator), transfer score per
+  episode, 3 seeds (``benchmarks/transfer.py``).
+* ``baselines``: the paper's comparison on the true target cost: PPO from random init and
+  PPO after behaviour cloning on ``B_0`` (BC pretrain, then fine-tune), same PPO settings and
+  code path as the oracle (``trainer.experts.train_ppo``), against Winnow's transfer (from the
+  ``transfer`` figure's runs) per environment step. MAML is left out: it needs a distribution
+  of training tasks to meta-learn from, and the paper's tasks come with one basic task each.
+* ``sloppy``: transfer with the B-Pref teachers (mistake 0.1, skip 0.1, a noisier
+  temperature, myopic 0.9) next to the perfect emulator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import logging
+import os
+import platform
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import transfer as transfer_bench  # noqa: E402  (benchmarks/transfer.py)
+
+from trainer.tasks import get_task  # noqa: E402
+
+log = logging.getLogger("benchmarks.paper")
+OUT = ROOT / "benchmarks" / "out" / "paper"
+FIGURES = ROOT / "benchmarks" / "figures"
+TEACHERS = {
+    "perfect": [],
+    "mistake 0.1": ["--mistake-rate", "0.1"],
+    "skip 0.1": ["--skip-rate", "0.1"],
+    "noisy (T x 3)": None,  # the task's temperature times 3, filled in per task
+    "myopic 0.9": ["--myopic-discount", "0.9"],
+}
+
+
+def stamp() -> str:
+    return f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {platform.node()}, {os.cpu_count()} CPUs"
+
+
+# -- baselines ---------------------------------------------------------------------------
+
+
+def baseline_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
+    """One PPO run on the true target cost (random init, or BC on ``B_0`` first); cached."""
+    path = out / f"{task_name}-{method}-seed{seed}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    import torch
+
+    from trainer.experts import load_demos, shipped_dir, train_ppo
+    from trainer.policy import pretrain_bc
+    from trainer.transfer import pairs
+
+    torch.set_num_threads(1)
+    task = get_task(task_name)
+    init = None
+    if method == "bc-finetune":
+        demos = pairs(load_demos(shipped_dir(task) / "demos.npz"))
+        rng = np.random.default_rng(seed)
+
+        def init(model):
+            return pretrain_bc(model, demos, epochs=100, rng=rng)
+
+    t0 = time.perf_counter()
+    _, curve = train_ppo(
+        task,
+        task.target_cost,
+        seed=seed,
+        total_timesteps=steps,
+        eval_every=max(steps // 20, 1000),
+        init=init,
+    )
+    result = {
+        "task": task_name,
+        "method": method,
+        "seed": seed,
+        "steps": steps,
+        "seconds": time.perf_counter() - t0,
+        "curve": [{"steps": p.steps, "cost": p.cost} for p in curve],
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _baseline_job(job: tuple[str, int], *, task_name: str, steps: int, out: Path) -> dict:
+    return baseline_run(task_name, job[0], job[1], steps, out)
+
+
+def baselines(args: argparse.Namespace) -> None:
+    t0 = time.perf_counter()
+    out = args.out / "baselines"
+    sections = []
+    for task_name in args.tasks:
+        task = get_task(task_name)
+        steps = args.steps or task.expert_ppo.oracle_timesteps
+        jobs = [(m, s) for m in ("random-init", "bc-finetune") for s in args.seeds]
+        one = functools.partial(_baseline_job, task_name=task_name, steps=steps, out=out)
+        with ThreadPoolExecutor(args.parallel) as pool:
+            runs = list(pool.map(one, jobs))
+        summary_path = args.transfer_out / f"{task_name}.json"
+        winnow = json.loads(summary_path.read_text()) if summary_path.exists() else None
+        sections.append(baselines_section(task_name, runs, winnow, steps, len(args.seeds)))
+    print(f"## Paper: transfer baselines ({stamp()}, {time.perf_counter() - t0:.0f} s)")
+    print()
+    steps = f" --steps {args.steps}" if args.steps else ""
+    seeds = " ".join(map(str, args.seeds))
+    tasks = " ".join(args.tasks)
+    print(f"    python benchmarks/paper.py baselines --tasks {tasks} --seeds {seeds}{steps}")
+    print()
+    print("\n\n".join(sections))
+
+
+def _curves(runs: list[dict], method: str) -> tuple[np.ndarray, np.ndarray]:
+    chosen = [r["curve"] for r in runs if r["method"] == method]
+    n = min(len(c) for c in chosen)
+    steps = np.array([p["steps"] for p in chosen[0][:n]])
+    return steps, np.array([[p["cost"] for p in c[:n]] for c in chosen])
+
+
+def baselines_section(
+    task_name: str, runs: list[dict], winnow: dict | None, steps: int, seeds: int
+) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from trainer.experts import shipped_dir
+
+    ref = json.loads((shipped_dir(get_task(task_name)) / "experts.json").read_text())
+    basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
+    fig, ax = plt.subplots(figsize=(7.5, 4), dpi=100)
+    lines = [
+        f"### {task_name}: PPO on the true target cost vs transfer from verdicts",
+        "",
+        f"Each baseline: SB3 PPO with the oracle's settings, {steps} environment steps, "
+        f"{seeds} seeds, evaluated (deterministic, 10 rollouts) every {max(steps // 20, 1000)} "
+        "steps. BC: 100 epochs of behaviour cloning of the policy mean on `B_0` first. "
+        "Transfer score 1 = oracle, 0 = basic expert.",
+        "",
+        "| method | uses | final target cost | best score | steps to score >= 0.9 |",
+        "|---|---|---|---|---|",
+    ]
+    for method, colour, label in (
+        ("random-init", "C2", "PPO from random init on c_tar"),
+        ("bc-finetune", "C1", "BC on B_0, then PPO on c_tar"),
+    ):
+        x, costs = _curves(runs, method)
+        mean, std = costs.mean(0), costs.std(0)
+        ax.plot(x, -mean, color=colour, label=f"{label} ({seeds} seeds)")
+        ax.fill_between(x, -mean - std, -mean + std, color=colour, alpha=0.15)
+        score = (basic - mean) / (basic - oracle)
+        reach = next((int(s) for s, v in zip(x, score, strict=True) if v >= 0.9), None)
+        lines.append(
+            f"| {label} | the true c_tar | {mean[-1]:.2f} +- {std[-1]:.2f} | "
+            f"{score.max():.2f} | {reach if reach is not None else f'> {steps}'} |"
+        )
+    if winnow is not None:
+        x = np.array(winnow["steps"])
+        mean = np.array([r["target_cost_mean"] for r in winnow["rows"]])
+        std = np.array([r["target_cost_std"] for r in winnow["rows"]])
+        ax.errorbar(x, -mean, yerr=std, fmt="o-", color="C0", capsize=3,
+                    label=f"Winnow, verdicts only ({winnow['seeds']} seeds)")  # fmt: skip
+        score = np.array([r["score_mean"] for r in winnow["rows"]])
+        reach = next((int(s) for s, v in zip(x, score, strict=True) if v >= 0.9), None)
+        verdicts = winnow["rows"][-1]["verdicts_mean"]
+        lines.append(
+            f"| Winnow (emulator verdicts) | {verdicts:.0f} verdicts, no c_tar | "
+            f"{mean[-1]:.2f} +- {std[-1]:.2f} | {score.max():.2f} | "
+            f"{reach if reach is not None else 'not reached'} |"
+        )
+    ax.axhline(-oracle, color="green", ls="--", label="oracle")
+    ax.axhline(-basic, color="grey", ls=":", label="basic expert")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("target return (-C_tar)")
+    ax.set_title(task_name)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    png = FIGURES / f"paper_baselines_{task_name}.png"
+    fig.savefig(png)
+    plt.close(fig)
+    wall = sum(r["seconds"] for r in runs)
+    lines += ["", f"Wall time of the baseline runs: {wall / 60:.0f} min of one core.", ""]
+    lines.append(f"![{task_name} baselines](figures/{png.name})")
+    return "\n".join(lines)
+
+
+# -- sloppy teachers ---------------------------------------------------------------------
+
+
+def sloppy(args: argparse.Namespace) -> None:
+    t0 = time.perf_counter()
+    task = get_task(args.task)
+    teachers = dict(TEACHERS)
+    teachers["noisy (T x 3)"] = ["--temperature", str(3 * task.emulator_temperature)]
+    out = args.out / "sloppy" / args.task
+    jobs = [(name, seed) for name in teachers for seed in args.seeds]
+
+    def run(job):
+        name, seed = job
+        folder = out / name.split()[0]
+        extra = [*teachers[name], *args.extra]
+        data = transfer_bench.run_one(
+            args.task, seed, folder, budget=args.budget, render=False, extra=extra
+        )
+        return name, transfer_bench.episodes(data)
+
+    with ThreadPoolExecutor(args.parallel) as pool:
+        results = list(pool.map(run, jobs))
+    summaries = {
+        name: transfer_bench.summarize(args.task, [e for n, e in results if n == name], args.budget)
+        for name in teachers
+    }
+    print(f"## Paper: sloppy teachers, {args.task} ({stamp()}, {time.perf_counter() - t0:.0f} s)")
+    print()
+    print(f"    python benchmarks/paper.py sloppy --task {args.task} --budget {args.budget}")
+    print()
+    print(
+        f"Transfer score per episode (1 = oracle, 0 = basic expert), mean +- std over "
+        f"{len(args.seeds)} seeds, budget `{args.budget}`, emulator temperature "
+        f"{task.emulator_temperature} (noisy: x 3), B-Pref knobs as named."
+    )
+    print()
+    print("| teacher | first episode with score >= 0.9 | score at 5 | score at 10 | verdicts |")
+    print("|---|---|---|---|---|")
+    for name, summary in summaries.items():
+        rows = summary["rows"]
+
+        def at(i, rows=rows):
+            r = rows[min(i, len(rows)) - 1]
+            return f"{r['score_mean']:.2f} +- {r['score_std']:.2f}"
+
+        print(
+            f"| {name} | {summary['episode_reaching_0.9'] or 'not reached'} | {at(5)} | "
+            f"{at(10)} | {rows[-1]['verdicts_mean']:.0f} |"
+        )
+    png = sloppy_plot(args.task, summaries)
+    print()
+    print(f"![sloppy teachers](figures/{png.name})")
+
+
+def sloppy_plot(task_name: str, summaries: dict) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    for i, (name, summary) in enumerate(summaries.items()):
+        ep = [r["episode"] for r in summary["rows"]]
+        mean = np.array([r["score_mean"] for r in summary["rows"]])
+        std = np.array([r["score_std"] for r in summary["rows"]])
+        ax.plot(ep, mean, "o-", color=f"C{i}", label=name)
+        ax.fill_between(ep, mean - std, mean + std, color=f"C{i}", alpha=0.1)
+    ax.axhline(1.0, color="green", ls="--", lw=0.8)
+    ax.axhline(0.9, color="green", ls=":", lw=0.8)
+    ax.axhline(0.0, color="grey", ls=":", lw=0.8)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("transfer score")
+    ax.set_title(f"{task_name}: transfer with sloppy teachers")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    png = FIGURES / f"paper_sloppy_{task_name}.png"
+    fig.savefig(png)
+    plt.close(fig)
+    return png
+
+
+# -- transfer ----------------------------------------------------------------------------
+
+
+def transfer(args: argparse.Namespace) -> None:
+    sys.argv = [
+        "transfer.py",
+        "--out",
+        str(args.transfer_out),
+        "--tasks",
+        *args.tasks,
+        "--seeds",
+        *map(str, args.seeds),
+        "--budget",
+        args.budget,
+        "--parallel",
+        str(args.parallel),
+        "--no-render",
+    ]
+    transfer_bench.main()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="figure", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    common.add_argument("--parallel", type=int, default=2, help="runs at a time (one a core)")
+    common.add_argument("--out", type=Path, default=OUT)
+    common.add_argument("--budget", default="default")
+    common.add_argument(
+        "--transfer-out",
+        type=Path,
+        default=ROOT / "benchmarks" / "out" / "transfer",
+        help="runs of the transfer figure (read by baselines)",
+    )
+    fig = sub.add_parser("transfer", parents=[common], help=transfer.__doc__)
+    fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
+    fig = sub.add_parser("baselines", parents=[common])
+    fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
+    fig.add_argument("--steps", type=int, help="PPO steps per run (default: the oracle's)")
+    fig = sub.add_parser("sloppy", parents=[common])
+    fig.add_argument("--task", default="mountaincar-two-peaks")
+    fig.add_argument("extra", nargs="*", help="more `winnow train` flags, after --")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr)
+    {"transfer": transfer, "baselines": baselines, "sloppy": sloppy}[args.figure](args)
+
+
+if __name__ == "__main__":
+    main()
