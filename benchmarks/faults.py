@@ -198,6 +198,7 @@ def plot(rows: list[dict]) -> Path:
     ax.plot(
         trials, [r["stored"] for r in rows], "o", color="#dd8452", label="stored (after restart)"
     )
+    ax.set_xticks(trials)
     ax.set_xlabel("crash trial")
     ax.set_ylabel("verdicts in the trial")
     ax.set_title("kill -9 of the server during load: every acknowledged verdict is stored")
