@@ -17,6 +17,8 @@ from server.deps import CurrentPrincipal, SerialWriter, Writer, not_found
 from server.routes.views import verdict_public
 from server.schemas import VerdictBatchCreate, VerdictBatchPublic, VerdictCreate, VerdictPublic
 from trainer.store import (
+    CandidateRecord,
+    EpisodeRecord,
     IdempotencyConflictError,
     IdempotencyRaceError,
     VerdictRecord,
@@ -76,8 +78,8 @@ def _store_verdicts(
     with writer.begin() as session:
         # Lock the episodes first, then look the keys up: a concurrent twin of this request
         # (same key) has then either committed, and is replayed, or not started.
-        found = (candidate_with_episode(session, i.candidate_id) for i in items)
-        lock_episodes(session, {pair[1].id for pair in found if pair is not None})
+        found = {i.candidate_id: candidate_with_episode(session, i.candidate_id) for i in items}
+        lock_episodes(session, {pair[1].id for pair in found.values() if pair is not None})
         stored = verdicts_by_keys(
             session, {k for i in items if (k := _stored_key(who, i.idempotency_key))}
         )
@@ -92,7 +94,8 @@ def _store_verdicts(
                         "another verdict",
                     )
                 continue
-            fresh.append((position, item, _open_episode(session, item.candidate_id, who)))
+            episode = _open_episode(session, item.candidate_id, found[item.candidate_id], who)
+            fresh.append((position, item, episode))
         for episode_id in sorted({e for _, _, e in fresh}):
             _check_rejections(session, episode_id, who, fresh, loc=loc)
         try:
@@ -114,9 +117,13 @@ def _store_verdicts(
     return records, bool(fresh)
 
 
-def _open_episode(session: Session, candidate_id: int, who: Principal) -> int:
+def _open_episode(
+    session: Session,
+    candidate_id: int,
+    found: tuple[CandidateRecord, EpisodeRecord] | None,
+    who: Principal,
+) -> int:
     """The id of the candidate's episode, if it takes verdicts now; else 404 or 409."""
-    found = candidate_with_episode(session, candidate_id)
     if found is None or not who.may_see(found[1].run_id):
         raise not_found("candidate", candidate_id)
     candidate, episode = found
