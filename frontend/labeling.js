@@ -212,6 +212,7 @@ export class LabelingView {
       r: () => this.judge(this.current, "reject"),
       u: () => this.undo(),
       o: () => this.openReplay(this.items[this.current]),
+      c: () => this.compare(this.current),
       " ": () => this.togglePlay(),
       Enter: () => this.submit(),
     };
@@ -388,11 +389,34 @@ export class LabelingView {
     }
   }
 
-  openReplay(item) {
+  // c on one candidate, then c on another: both in one 3D replay, side by side.
+  compare(index) {
+    const item = this.items[index];
     if (!item) return;
+    const marked = this.items.find((other) => other.compareMarked);
+    if (!marked) {
+      item.compareMarked = true;
+      item.card.classList.add("compare-marked");
+      this.message(`#${index + 1} marked: press c on another candidate to compare them in 3D.`, {
+        info: true,
+      });
+      return;
+    }
+    marked.compareMarked = false;
+    marked.card.classList.remove("compare-marked");
+    if (marked === item) {
+      this.message(`#${index + 1} unmarked.`, { info: true });
+      return;
+    }
+    this.openReplay(marked, item);
+  }
+
+  openReplay(...items) {
+    items = items.filter(Boolean);
+    if (!items.length) return;
     // Open the tab now, inside the click, so that popup blockers let it through.
     const tab = window.open("about:blank", "_blank");
-    api.replay([item.c.id]).then(
+    api.replay(items.map((item) => item.c.id)).then(
       (link) => {
         if (tab) tab.location.href = link.url;
         else window.open(link.url, "_blank");

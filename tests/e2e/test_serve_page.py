@@ -198,6 +198,18 @@ def test_a_served_run_labelled_on_the_page_end_to_end(tmp_path):
         replay.wait_for_selector("canvas", state="attached", timeout=30_000)
         assert replay.title() != ""
         replay.close()
+        # Two candidates side by side: c on the first, c on the second.
+        page.keyboard.press("c")
+        expect(cards.nth(0)).to_have_class(re.compile(r"\bcompare-marked\b"))
+        page.keyboard.press("l")
+        with context.expect_page(timeout=15_000) as opened:
+            page.keyboard.press("c")
+        both = opened.value
+        both.wait_for_url(re.compile(r"/candidates/\d+,\d+$"))
+        both.wait_for_selector("canvas", state="attached", timeout=30_000)
+        both.close()
+        expect(page.locator("#grid .compare-marked")).to_have_count(0)
+        page.keyboard.press("h")
         page.set_viewport_size({"width": 820, "height": 1180})  # a tablet, upright
         page.evaluate("window.scrollTo(0, 0)")
         expect(cards.nth(0)).to_be_in_viewport()
