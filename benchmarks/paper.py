@@ -6,6 +6,7 @@ PNG plot in ``benchmarks/figures/``.
     python benchmarks/paper.py transfer  --tasks mountaincar-two-peaks reacher-two-targets
     python benchmarks/paper.py baselines --tasks mountaincar-two-peaks
     python benchmarks/paper.py sloppy    --task mountaincar-two-peaks
+    python benchmarks/paper.py imitation --tasks mountaincar-two-peaks reacher-two-targets
 
 * ``transfer``: Winnow's transfer from verdicts only (the emulator), transfer score per
   episode, 3 seeds (``benchmarks/transfer.py``).
@@ -16,6 +17,11 @@ PNG plot in ``benchmarks/figures/``.
   of training tasks to meta-learn from, and the paper's tasks come with one basic task each.
 * ``sloppy``: transfer with the B-Pref teachers (mistake 0.1, skip 0.1, a noisier
   temperature, myopic 0.9) next to the perfect emulator.
+* ``imitation``: distribution learning, the paper's first experiment, on the basic tasks of
+  Winnow's transfer tasks: Winnow's adversarial IRL (``D = exp(-c) / (exp(-c) + pi)``) against
+  GAIL on the same code path (``irl.discriminator=gail``: a plain classifier, reward
+  ``-log(1 - D)``) and against the PPO experts that made ``B_0``; same demos, same PPO and
+  discriminator settings and environment steps, no behaviour-cloning warm start for either.
 """
 
 from __future__ import annotations
@@ -292,6 +298,127 @@ def sloppy_plot(task_name: str, summaries: dict) -> Path:
     return png
 
 
+# -- imitation ---------------------------------------------------------------------------
+
+
+def imitation_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
+    """Adversarial imitation of ``B_0`` from scratch; the basic cost reached. Cached."""
+    path = out / f"{task_name}-{method}-seed{seed}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    import dataclasses
+
+    import torch
+
+    from trainer.config import TransferConfig
+    from trainer.experts import load_demos, shipped_dir
+    from trainer.transfer import Learner, evaluate, train_policy
+
+    torch.set_num_threads(1)
+    task = get_task(task_name)
+    config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
+    irl = dataclasses.replace(config.irl, discriminator=method)
+    demos = load_demos(shipped_dir(task) / "demos.npz")
+    rng = np.random.default_rng([seed, 7])
+    t0 = time.perf_counter()
+    learner = Learner.fresh(
+        task, demos, policy=config.policy, irl=irl, bc_epochs=0, seed=seed, rng=rng
+    )
+    stats = train_policy(learner, demos, steps=steps, irl=irl, rng=rng)
+    evaluation = evaluate(task, learner, 50, rng)
+    result = {
+        "task": task_name,
+        "method": method,
+        "seed": seed,
+        "steps": steps,
+        "seconds": time.perf_counter() - t0,
+        "basic_cost": evaluation.basic_cost,
+        "basic_cost_stochastic": evaluation.basic_cost_stochastic,
+        "discriminator_accuracy": stats.discriminator_accuracy,
+        "demo_basic_cost": float(np.mean([d.basic_cost for d in demos])),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _imitation_job(job: tuple[str, int], *, task_name: str, steps: int, out: Path) -> dict:
+    return imitation_run(task_name, job[0], job[1], steps, out)
+
+
+def imitation(args: argparse.Namespace) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from trainer.experts import shipped_dir
+
+    t0 = time.perf_counter()
+    out = args.out / "imitation"
+    rows, wins = [], 0
+    fig, axes = plt.subplots(1, len(args.tasks), figsize=(4 * len(args.tasks), 3.6), dpi=100)
+    axes = np.atleast_1d(axes)
+    for ax, task_name in zip(axes, args.tasks, strict=True):
+        task = get_task(task_name)
+        steps = args.steps or task.expert_ppo.total_timesteps
+        jobs = [(m, s) for m in ("airl", "gail") for s in args.seeds]
+        one = functools.partial(_imitation_job, task_name=task_name, steps=steps, out=out)
+        with ThreadPoolExecutor(args.parallel) as pool:
+            runs = list(pool.map(one, jobs))
+        ref = json.loads((shipped_dir(task) / "experts.json").read_text())
+        random_cost = transfer_bench.random_policy_cost(task_name, basic=True)
+        expert = runs[0]["demo_basic_cost"]
+        means = {}
+        for i, method in enumerate(("airl", "gail")):
+            costs = np.array([r["basic_cost"] for r in runs if r["method"] == method])
+            noisy = np.array([r["basic_cost_stochastic"] for r in runs if r["method"] == method])
+            # 1 = the demonstrations' cost, 0 = a random policy's (both on the basic task)
+            score = (random_cost - costs) / (random_cost - expert)
+            means[method] = score.mean()
+            ax.bar(i, score.mean(), yerr=score.std(), color=f"C{i}", capsize=4)
+            ax.plot(np.full(len(score), i), score, "k.", alpha=0.6)
+            rows.append(
+                f"| {task_name} | {'Winnow IRL' if method == 'airl' else 'GAIL'} | {steps} | "
+                f"{costs.mean():.2f} +- {costs.std():.2f} | {noisy.mean():.2f} | "
+                f"{score.mean():.2f} +- {score.std():.2f} |"
+            )
+        rows.append(
+            f"| {task_name} | PPO experts (the demos, noisy actions) | "
+            f"{ref.get('expert_timesteps', task.expert_ppo.total_timesteps)} per mode | "
+            f"{expert:.2f} | | 1 |"
+        )
+        rows.append(f"| {task_name} | random policy | | {random_cost:.2f} | | 0 |")
+        wins += means["airl"] >= means["gail"] - 0.02
+        ax.set_xticks([0, 1], ["Winnow IRL", "GAIL"])
+        ax.axhline(1.0, color="green", ls="--", lw=0.8)
+        ax.set_title(f"{task_name}\n{steps} steps, {len(args.seeds)} seeds", fontsize=9)
+        ax.set_ylabel("imitation score (1 = demos, 0 = random)")
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    png = FIGURES / "paper_imitation.png"
+    fig.savefig(png)
+    plt.close(fig)
+    print(f"## Paper: distribution learning ({stamp()}, {time.perf_counter() - t0:.0f} s)")
+    print()
+    steps_flag = f" --steps {args.steps}" if args.steps else ""
+    print(f"    python benchmarks/paper.py imitation --tasks {' '.join(args.tasks)}{steps_flag}")
+    print()
+    print(
+        f"Basic-task cost of the deterministic policy after adversarial imitation of `B_0` "
+        f"from scratch (no BC warm start), 50 evaluation rollouts, {len(args.seeds)} seeds. "
+        f"Winnow's IRL matches or beats GAIL (within 0.02 of score) on {wins} of "
+        f"{len(args.tasks)} tasks."
+    )
+    print()
+    print("| task | method | env steps | basic cost | stochastic | score (1 = demos) |")
+    print("|---|---|---|---|---|---|")
+    print("\n".join(rows))
+    print()
+    print(f"![distribution learning](figures/{png.name})")
+
+
 # -- transfer ----------------------------------------------------------------------------
 
 
@@ -332,12 +459,17 @@ def main() -> None:
     fig = sub.add_parser("baselines", parents=[common])
     fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
     fig.add_argument("--steps", type=int, help="PPO steps per run (default: the oracle's)")
+    fig = sub.add_parser("imitation", parents=[common])
+    fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
+    fig.add_argument("--steps", type=int, help="environment steps (default: the experts')")
     fig = sub.add_parser("sloppy", parents=[common])
     fig.add_argument("--task", default="mountaincar-two-peaks")
     fig.add_argument("extra", nargs="*", help="more `winnow train` flags, after --")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr)
-    {"transfer": transfer, "baselines": baselines, "sloppy": sloppy}[args.figure](args)
+    figures = {"transfer": transfer, "baselines": baselines, "sloppy": sloppy}
+    figures["imitation"] = imitation
+    figures[args.figure](args)
 
 
 if __name__ == "__main__":

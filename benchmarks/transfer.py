@@ -99,7 +99,8 @@ def episodes(data: Path) -> list[dict]:
     return [json.loads(r[0]) for r in rows]
 
 
-def random_policy_cost(task_name: str, n: int = 50) -> float:
+def random_policy_cost(task_name: str, n: int = 50, *, basic: bool = False) -> float:
+    """Mean target (or, with ``basic``, basic) cost of uniformly random actions."""
     from trainer.rollout import rollout
 
     task = get_task(task_name)
@@ -109,7 +110,7 @@ def random_policy_cost(task_name: str, n: int = 50) -> float:
     trajs = rollout(
         task, lambda obs: rng.uniform(space.low, space.high, (len(obs), space.shape[0])), n, rng
     )
-    return float(np.mean([t.target_cost for t in trajs]))
+    return float(np.mean([t.basic_cost if basic else t.target_cost for t in trajs]))
 
 
 def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:

@@ -48,6 +48,14 @@ class IRLSettings:
     """L2 weight decay (AdamW) of the cost network."""
     entropy_weight: float = 1.0
     """Weight of ``-log pi`` in the policy's reward (1 is the paper's ``log D - log(1-D)``)."""
+    discriminator: str = "airl"
+    """``airl``: the paper's ``D = exp(-c) / (exp(-c) + pi)``, reward ``log D - log(1 - D)``.
+    ``gail``: a plain classifier ``D = sigmoid(-c)`` and reward ``-log(1 - D)`` (GAIL), for
+    comparisons on the same code path; its ``c`` is then no cost estimate."""
+
+    def __post_init__(self) -> None:
+        if self.discriminator not in ("airl", "gail"):
+            raise ValueError(f"discriminator must be 'airl' or 'gail', got {self.discriminator!r}")
 
 
 class CostNet(nn.Module):
@@ -111,6 +119,18 @@ def discriminator_logit(cost: torch.Tensor, log_pi: torch.Tensor) -> torch.Tenso
     return -cost - log_pi
 
 
+def logit_for(cost: torch.Tensor, log_pi: torch.Tensor, settings: IRLSettings) -> torch.Tensor:
+    """The discriminator's logit under ``settings.discriminator``."""
+    return -cost if settings.discriminator == "gail" else discriminator_logit(cost, log_pi)
+
+
+def policy_reward(cost: torch.Tensor, log_pi: torch.Tensor, settings: IRLSettings) -> torch.Tensor:
+    """The policy's reward: ``-c - w log pi`` (paper), or GAIL's ``-log(1 - D)``."""
+    if settings.discriminator == "gail":
+        return nn.functional.softplus(-cost)  # -log(1 - sigmoid(-c))
+    return discriminator_logit(cost, settings.entropy_weight * log_pi)
+
+
 def cost_estimate(d: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
     """The paper's estimator ``c~ = log(1 - D) - log D - log pi`` (equals ``c_theta``)."""
     return torch.log1p(-d) - torch.log(d) - log_pi
@@ -172,8 +192,8 @@ def train_discriminator(
         obs_e.requires_grad_(True)
         act_e.requires_grad_(True)
         cost_e = cost(obs_e, act_e)
-        logit_e = discriminator_logit(cost_e, logp_e)
-        logit_p = discriminator_logit(cost(obs_p, act_p), logp_p)
+        logit_e = logit_for(cost_e, logp_e, settings)
+        logit_p = logit_for(cost(obs_p, act_p), logp_p, settings)
         loss = bce(logit_e, torch.ones_like(logit_e)) + bce(logit_p, torch.zeros_like(logit_p))
         # Gradient penalty at the selected pairs (zero-centred, as in R1) keeps the learned
         # cost smooth, so the policy's reward does not explode where D is over-confident.

@@ -23,7 +23,7 @@ from trainer.irl import (
     DiscriminatorStats,
     IRLSettings,
     PairBatch,
-    discriminator_logit,
+    policy_reward,
     train_discriminator,
 )
 from trainer.tasks import Task
@@ -180,8 +180,9 @@ class LearnedReward(BaseCallback):
             cost = self.cost(torch.as_tensor(obs), torch.as_tensor(actions))
             log_pi = torch.as_tensor(buf.log_probs.reshape(-1))
             # Reward log D - log(1 - D) = -c_theta - log pi: the learned cost plus an
-            # entropy bonus (the log pi of the action as sampled, before clipping).
-            reward = discriminator_logit(cost, self.settings.entropy_weight * log_pi).numpy()
+            # entropy bonus (the log pi of the action as sampled, before clipping); or, in
+            # the GAIL comparison, -log(1 - D).
+            reward = policy_reward(cost, log_pi, self.settings).numpy()
         self.reward_rms.update(reward)
         normalized = (reward - self.reward_rms.mean) / np.sqrt(self.reward_rms.var + 1e-8)
         # buf.rewards holds only SB3's time-limit bootstrap (gamma * V) since env reward is 0.

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from trainer.irl import (
@@ -83,3 +84,54 @@ def test_state_only_cost_ignores_actions():
     np.testing.assert_allclose(a, b)
     full = CostNet.for_data(obs, acts, (16,))
     assert not np.allclose(full.numpy_cost(obs, acts), full.numpy_cost(obs, -acts))
+
+
+def test_gail_discriminator_is_a_plain_classifier_with_reward_minus_log_one_minus_d():
+    """The GAIL comparison on the same code path: D = sigmoid(-c), no pi inside it, and the
+    policy's reward -log(1 - D); on the toy densities its logit learns log p_E / pi itself."""
+    from trainer.irl import logit_for, policy_reward
+
+    rng = np.random.default_rng(1)
+    torch.manual_seed(1)
+    n = 20_000
+    obs = np.zeros((n, 1), dtype=np.float32)
+    expert = PairBatch(obs, rng.normal(1.0, 0.5, size=(n, 1)).astype(np.float32))
+    policy = PairBatch(obs, rng.normal(0.0, 1.0, size=(n, 1)).astype(np.float32))
+    settings = IRLSettings(
+        hidden=(32, 32),
+        learning_rate=3e-3,
+        updates_per_round=3000,
+        batch_size=512,
+        grad_penalty=0.0,
+        weight_decay=0.0,
+        discriminator="gail",
+    )
+    cost = CostNet.for_data(policy.obs, policy.actions, settings.hidden)
+    calls = []
+
+    def log_prob(o, a):
+        calls.append(1)
+        return _normal_log_pdf(a, 0.0, 1.0).squeeze(-1)
+
+    train_discriminator(
+        cost,
+        make_optimizer(cost, settings),
+        selected=expert,
+        policy=policy,
+        log_prob=log_prob,
+        settings=settings,
+        rng=rng,
+    )
+    grid = torch.linspace(0.2, 1.8, 9).unsqueeze(-1)
+    log_pi = _normal_log_pdf(grid, 0, 1).squeeze(-1)
+    with torch.no_grad():
+        c = cost(torch.zeros_like(grid), grid)
+        logit = logit_for(c, log_pi, settings)
+        reward = policy_reward(c, log_pi, settings)
+    true_log_ratio = (_normal_log_pdf(grid, 1.0, 0.5) - _normal_log_pdf(grid, 0.0, 1.0)).squeeze(-1)
+    assert torch.allclose(logit, -c)  # pi is not part of GAIL's discriminator
+    assert torch.max(torch.abs(logit - true_log_ratio)) < 0.25
+    assert torch.allclose(reward, -torch.log1p(-torch.sigmoid(logit)), atol=1e-5)
+    assert (reward > 0).all()
+    with pytest.raises(ValueError, match="airl"):
+        IRLSettings(discriminator="gan")
