@@ -141,4 +141,4 @@ def all_tasks() -> list[Task]:
 
 def _load_builtin() -> None:
     # Imported lazily so that importing the registry costs nothing and makes no env.
-    from trainer.tasks import mountaincar, reacher  # noqa: F401
+    from trainer.tasks import halfcheetah, mountaincar, reacher  # noqa: F401
