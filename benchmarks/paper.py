@@ -397,7 +397,7 @@ def imitation(args: argparse.Namespace) -> None:
         ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     FIGURES.mkdir(parents=True, exist_ok=True)
-    png = FIGURES / "paper_imitation.png"
+    png = FIGURES / f"paper_imitation_{'-'.join(t.split('-')[0] for t in args.tasks)}.png"
     fig.savefig(png)
     plt.close(fig)
     print(f"## Paper: distribution learning ({stamp()}, {time.perf_counter() - t0:.0f} s)")
