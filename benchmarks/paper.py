@@ -67,11 +67,25 @@ def stamp() -> str:
 # -- baselines ---------------------------------------------------------------------------
 
 
-def baseline_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
-    """One PPO run on the true target cost (random init, or BC on ``B_0`` first); cached."""
-    path = out / f"{task_name}-{method}-seed{seed}.json"
+def cached(path: Path, make) -> dict:
+    """The JSON result at ``path``, made by ``make()`` and written there if it is missing."""
     if path.exists():
         return json.loads(path.read_text())
+    result = make()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=1))
+    return result
+
+
+def baseline_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
+    """One PPO run on the true target cost (random init, or BC on ``B_0`` first); cached."""
+    return cached(
+        out / f"{task_name}-{method}-seed{seed}.json",
+        lambda: _baseline(task_name, method, seed, steps),
+    )
+
+
+def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
     import torch
 
     from trainer.experts import load_demos, shipped_dir, train_ppo
@@ -97,7 +111,7 @@ def baseline_run(task_name: str, method: str, seed: int, steps: int, out: Path) 
         eval_every=max(steps // 20, 1000),
         init=init,
     )
-    result = {
+    return {
         "task": task_name,
         "method": method,
         "seed": seed,
@@ -105,9 +119,6 @@ def baseline_run(task_name: str, method: str, seed: int, steps: int, out: Path) 
         "seconds": time.perf_counter() - t0,
         "curve": [{"steps": p.steps, "cost": p.cost} for p in curve],
     }
-    out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=1))
-    return result
 
 
 def _baseline_job(job: tuple[str, int], *, task_name: str, steps: int, out: Path) -> dict:
@@ -303,9 +314,13 @@ def sloppy_plot(task_name: str, summaries: dict) -> Path:
 
 def imitation_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
     """Adversarial imitation of ``B_0`` from scratch; the basic cost reached. Cached."""
-    path = out / f"{task_name}-{method}-seed{seed}.json"
-    if path.exists():
-        return json.loads(path.read_text())
+    return cached(
+        out / f"{task_name}-{method}-seed{seed}.json",
+        lambda: _imitation(task_name, method, seed, steps),
+    )
+
+
+def _imitation(task_name: str, method: str, seed: int, steps: int) -> dict:
     import dataclasses
 
     import torch
@@ -326,7 +341,7 @@ def imitation_run(task_name: str, method: str, seed: int, steps: int, out: Path)
     )
     stats = train_policy(learner, demos, steps=steps, irl=irl, rng=rng)
     evaluation = evaluate(task, learner, 50, rng)
-    result = {
+    return {
         "task": task_name,
         "method": method,
         "seed": seed,
@@ -337,9 +352,6 @@ def imitation_run(task_name: str, method: str, seed: int, steps: int, out: Path)
         "discriminator_accuracy": stats.discriminator_accuracy,
         "demo_basic_cost": float(np.mean([d.basic_cost for d in demos])),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result, indent=1))
-    return result
 
 
 def _imitation_job(job: tuple[str, int], *, task_name: str, steps: int, out: Path) -> dict:

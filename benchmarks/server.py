@@ -23,7 +23,6 @@ import asyncio
 import os
 import platform
 import re
-import socket
 import sqlite3
 import statistics
 import subprocess
@@ -39,6 +38,10 @@ from fastapi import FastAPI
 from pydantic import BaseModel
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tests.loadgen import free_port, prepare_store  # noqa: E402  (the shared harness)
+
 UVICORN = {"log_level": "warning", "timeout_graceful_shutdown": 5}
 
 
@@ -74,60 +77,6 @@ def serve(kind: str, port: int, data_dir: str) -> None:
 
         app = create_app(Settings(data_dir=Path(data_dir), worker=False, default_run=False))
     uvicorn.run(app, host="127.0.0.1", port=port, **UVICORN)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def prepare_store(data_dir: Path, *, clients: int, candidates: int) -> tuple[list[str], list[int]]:
-    """A run with an episode awaiting verdicts; one labeler (and token) per client."""
-    sys.path.insert(0, str(ROOT))
-    from server.auth import new_token, token_hash
-    from server.routes.runs import new_run
-    from trainer.config import TransferConfig
-    from trainer.run import open_store
-    from trainer.store import (
-        CandidateCreate,
-        add_candidates,
-        create_episode,
-        create_labeler,
-        grant_run,
-    )
-    from trainer.types import CandidateSource, EpisodeState
-
-    factory = open_store(data_dir)
-    config = TransferConfig(task="mountaincar-two-peaks", budget="smoke", render=False)
-    run = new_run(factory, config, data_dir=data_dir)
-    tokens = []
-    with factory.begin() as session:
-        episode = create_episode(session, run.id, 1, state=EpisodeState.AWAITING_VERDICTS)
-        records = add_candidates(
-            session,
-            episode.id,
-            [
-                CandidateCreate(
-                    index=i,
-                    source=CandidateSource.GENERATED,
-                    traj_path=f"episodes/1/trajectories/{i:04d}.npz",
-                    length=100,
-                    true_basic_cost=0.0,
-                    true_target_cost=0.0,
-                )
-                for i in range(candidates)
-            ],
-        )
-        for c in range(clients):
-            token = new_token()
-            labeler = create_labeler(
-                session, f"bench-{c}", role="labeler", token_hash=token_hash(token)
-            )
-            grant_run(session, labeler.id, run.id)
-            tokens.append(token)
-    factory.kw["bind"].dispose()
-    return tokens, [r.id for r in records]
 
 
 @dataclass
@@ -283,7 +232,8 @@ def main() -> None:
     results: dict[str, list[Load]] = {"noop": [], "winnow": []}
     with tempfile.TemporaryDirectory() as tmp:
         data_dir = Path(tmp) / "data"
-        tokens, ids = prepare_store(data_dir, clients=args.clients, candidates=args.candidates)
+        fixture = prepare_store(data_dir, clients=args.clients, candidates=args.candidates)
+        tokens, ids = fixture.tokens, fixture.candidate_ids
         # Alternate the two servers: this machine's speed drifts within minutes.
         for repeat in range(args.repeats):
             for kind in ("noop", "winnow"):

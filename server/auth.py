@@ -74,26 +74,25 @@ def ensure_admin(factory: sessionmaker[Session]) -> str | None:
         with factory.begin() as session:
             if count_admins(session):
                 return None
-            token = new_token()
-            admin = next((lab for lab in list_labelers(session) if lab.name == ADMIN_NAME), None)
-            if admin is None:
-                create_labeler(session, ADMIN_NAME, role="admin", token_hash=token_hash(token))
-            else:
-                set_token_hash(session, admin.id, token_hash(token))
-            return token
+            return _new_admin_token(session)
     except NameTakenError:
         return None
 
 
 def mint_admin_token(factory: sessionmaker[Session]) -> str:
     """A new token for the admin called ``admin`` (the old link stops working)."""
-    token = new_token()
     with factory.begin() as session:
-        admin = next((lab for lab in list_labelers(session) if lab.name == ADMIN_NAME), None)
-        if admin is None:
-            create_labeler(session, ADMIN_NAME, role="admin", token_hash=token_hash(token))
-        else:
-            set_token_hash(session, admin.id, token_hash(token))
+        return _new_admin_token(session)
+
+
+def _new_admin_token(session: Session) -> str:
+    """Give the admin called ``admin`` (made if missing) a new token; returns it."""
+    token = new_token()
+    admin = next((lab for lab in list_labelers(session) if lab.name == ADMIN_NAME), None)
+    if admin is None:
+        create_labeler(session, ADMIN_NAME, role="admin", token_hash=token_hash(token))
+    else:
+        set_token_hash(session, admin.id, token_hash(token))
     return token
 
 
