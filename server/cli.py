@@ -83,6 +83,7 @@ def cmd_demos(args: argparse.Namespace) -> None:
         out=out,
         progress=True,
         reuse_experts=args.reuse_experts,
+        reuse_oracle=args.reuse_oracle,
     )
     print(
         f"{task.name}: {report.n_demos} demos (modes {sorted(set(report.demo_modes))}), "
@@ -285,6 +286,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--reuse-experts",
         action="store_true",
         help="keep the mode experts; retrain the oracle, re-record demos",
+    )
+    demos.add_argument(
+        "--reuse-oracle",
+        action="store_true",
+        help="keep the oracle (with --reuse-experts: only re-record the demos)",
     )
     demos.set_defaults(func=cmd_demos)
 

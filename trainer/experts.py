@@ -221,15 +221,36 @@ def make_shipped(
     out: Path | None = None,
     progress: bool = False,
     reuse_experts: bool = False,
+    reuse_oracle: bool = False,
     eval_episodes: int = 100,
 ) -> ExpertReport:
-    """Train the mode experts (or reuse them) and the oracle, record demos, write to ``out``."""
+    """Train the mode experts (or reuse them) and the oracle, record demos, write to ``out``.
+
+    With ``reuse_oracle`` the shipped oracle is kept too (only the demos are recorded
+    again). A task's ``oracle_mode`` expert is the oracle itself.
+    """
     out = out or shipped_dir(task)
     out.mkdir(parents=True, exist_ok=True)
-    old = json.loads((out / "experts.json").read_text()) if reuse_experts else None
+    old = json.loads((out / "experts.json").read_text()) if reuse_experts or reuse_oracle else None
+    if reuse_oracle:
+        oracle = PPO.load(out / "oracle.zip", device="cpu")
+        oracle_curve = [CurvePoint(**p) for p in old["oracle_curve"]]
+    else:  # by default always trained: it depends on c_tar, which may have changed
+        oracle, oracle_curve = train_ppo(
+            task,
+            task.target_cost,
+            seed=seed + 100,
+            total_timesteps=task.expert_ppo.oracle_timesteps,
+            eval_episodes=20,
+            progress=progress,
+        )
+        oracle.save(out / "oracle.zip")
     experts, curves = [], []
     for mode, cost in enumerate(task.mode_costs):
-        if old is not None:
+        if mode == task.oracle_mode:
+            model, curve = oracle, oracle_curve
+            model.save(out / f"expert_{mode}.zip")
+        elif reuse_experts:
             model, curve = (
                 PPO.load(out / f"expert_{mode}.zip", device="cpu"),
                 old["mode_curves"][mode],
@@ -239,16 +260,6 @@ def make_shipped(
             model.save(out / f"expert_{mode}.zip")
         experts.append(model)
         curves.append(curve)
-    # The oracle is always trained: it depends on c_tar, which may have changed.
-    oracle, oracle_curve = train_ppo(
-        task,
-        task.target_cost,
-        seed=seed + 100,
-        total_timesteps=task.expert_ppo.oracle_timesteps,
-        eval_episodes=20,
-        progress=progress,
-    )
-    oracle.save(out / "oracle.zip")
     noise = DEMO_NOISE_STD
     rng = np.random.default_rng(seed)
     demos = record_demos(task, experts, n_demos, rng, noise_std=noise)

@@ -58,6 +58,10 @@ class Task:
             of; ``None`` lets the experts take turns.
         learner_overrides: ``section.field=value`` settings that new runs of this task
             start with (measured per task: see benchmarks/RESULTS.md), before the user's.
+        oracle_mode: the mode whose cost is ``c_tar`` itself (halfcheetah: running
+            backward), if any. Its expert is then the oracle, trained once with the oracle's
+            budget: a weaker expert of the same cost would cap what imitating its demos can
+            score against the oracle.
         renderer: ``"module:function"`` returning a clip renderer for this task's qpos.
         emulator_temperature: default ``T`` of the emulator, chosen from the spread of
             ``C_h`` under the basic expert (see ``winnow demos`` output).
@@ -77,6 +81,7 @@ class Task:
     expert_ppo: PPOSettings = PPOSettings()
     demo_mode: Callable[[np.ndarray], int] | None = None
     learner_overrides: tuple[str, ...] = ()
+    oracle_mode: int | None = None
 
     def hidden_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The emulator's per-step ``c_h = c_tar - c_b``."""

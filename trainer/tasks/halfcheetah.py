@@ -100,6 +100,10 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=(_forward, _backward),
         demo_mode=_drift_direction,
+        # The backward mode's cost is c_tar: its expert is the oracle (4M steps). A 1M-step
+        # backward expert ran 4.9 m/s against the oracle's 6.0 and capped transfer by
+        # imitation at a score of 0.75 (benchmarks/RESULTS.md, HalfCheetah task).
+        oracle_mode=1,
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos: forward 670-890, backward 0.4-3.3 (up to 35 for the
         # noisy backward expert). T = 100 accepts such a backward runner with p >= 0.7 (about
