@@ -76,7 +76,10 @@ try {
   );
   // Wait until the server has answered both verdicts (the counter follows its numbers).
   await page.waitForFunction(
-    () => document.querySelector("#counter").textContent.includes("3 more may be rejected"),
+    () => {
+      const text = document.querySelector("#counter").textContent;
+      return text.includes("2 of 8 judged") && text.includes("3 more may be rejected");
+    },
     { timeout: 10_000 },
   );
   out.counter = await page.evaluate(() => document.querySelector("#counter").textContent);
