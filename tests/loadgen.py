@@ -368,6 +368,20 @@ def _watch_offers(db: Path, report: WorkerCrashReport) -> None:
             report.offered_without_clip.append(candidate_id)
 
 
+def _run_state(db: Path) -> str | None:
+    """The state of the store's one run (None before it exists)."""
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as conn:
+            rows = conn.execute("select state from runs").fetchall()
+    except sqlite3.OperationalError:
+        return None
+    if len(rows) > 1:
+        raise RuntimeError(f"{len(rows)} runs in {db}: the restarts must resume one run")
+    return rows[0][0] if rows else None
+
+
 def _phase(db: Path) -> str:
     import sqlite3
 
@@ -434,16 +448,19 @@ def worker_crash_run(
             report.killed_in.append(_phase(db))
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=30)
-        done = subprocess.run(
-            cmd,
-            cwd=ROOT,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=max(1.0, deadline - time.monotonic()),
-        )
-        if done.returncode != 0:
-            raise RuntimeError(f"the last run failed: {done.stderr[-2000:]}")
+            if _run_state(db) == "done":
+                break  # killed after the run had finished (while writing its report)
+        if _run_state(db) != "done":
+            done = subprocess.run(
+                cmd,
+                cwd=ROOT,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=max(1.0, deadline - time.monotonic()),
+            )
+            if done.returncode != 0:
+                raise RuntimeError(f"the last run failed: {done.stderr[-2000:]}")
     finally:
         stop.set()
         watcher.join(timeout=5)
