@@ -19,7 +19,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from server.deps import SerialWriter
+from server.deps import SerialWriter, TokenCache
 from server.errors import document_errors, validation_error
 from server.pages import add_pages
 from server.routes import (
@@ -131,6 +131,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     )
     app.state.reader = session_factory(engine, read_only=True)
     app.state.auth_limiter = anyio.CapacityLimiter(4)
+    app.state.token_cache = TokenCache()
     if settings.default_run:
         await asyncio.to_thread(ensure_default_run, app, settings)
     supervisor = WorkerSupervisor(

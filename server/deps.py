@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 import functools
 import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, TypeVar
@@ -84,6 +85,38 @@ Writer = Annotated[SerialWriter, Depends(get_writer)]
 Reader = Annotated[sessionmaker[Session], Depends(get_reader)]
 
 
+class TokenCache:
+    """Principals of recently seen tokens, for ``ttl_s`` seconds, so that a labeler's stream
+    of verdicts does not look the same token up in the store every time.
+
+    This process forgets them all when it changes a token or a grant (``forget_tokens``); a
+    change made elsewhere (another server process, ``winnow token``) applies within ``ttl_s``.
+    """
+
+    def __init__(self, ttl_s: float = 2.0, max_entries: int = 10_000) -> None:
+        self.ttl_s, self.max_entries = ttl_s, max_entries
+        self._entries: dict[str, tuple[Principal, float]] = {}
+
+    def get(self, token: str) -> Principal | None:
+        found = self._entries.get(token)
+        if found is None or found[1] < time.monotonic():
+            return None
+        return found[0]
+
+    def put(self, token: str, principal: Principal) -> None:
+        if len(self._entries) >= self.max_entries:
+            self._entries.clear()
+        self._entries[token] = (principal, time.monotonic() + self.ttl_s)
+
+    def clear(self) -> None:
+        self._entries.clear()
+
+
+def forget_tokens(request: Request) -> None:
+    """After a change of tokens or grants: look every token up afresh."""
+    request.app.state.token_cache.clear()
+
+
 def lookup(reader: sessionmaker[Session], token: str | None) -> Principal | None:
     """The principal of a token, or None (no token, unknown or revoked)."""
     if not token:
@@ -99,11 +132,16 @@ async def get_principal(
 ) -> Principal:
     """Who is asking, from the Bearer header or else the cookie; 401 without a live token."""
     token = header.credentials if header is not None else cookie_token
+    cache: TokenCache = request.app.state.token_cache
+    principal = cache.get(token) if token else None
+    if principal is not None:
+        return principal
     # A few threads of their own: lookups queue there instead of crowding the shared pool.
     principal = await anyio.to_thread.run_sync(
         lookup, request.app.state.reader, token, limiter=request.app.state.auth_limiter
     )
     if principal is not None:
+        cache.put(token, principal)
         return principal
     raise HTTPException(
         status.HTTP_401_UNAUTHORIZED,

@@ -6,7 +6,7 @@ from fastapi import APIRouter, HTTPException, Request, status
 from sqlalchemy.orm import Session
 
 from server.auth import login_url, new_token, token_hash
-from server.deps import Admin, CurrentPrincipal, Id, Reader, Writer, not_found
+from server.deps import Admin, CurrentPrincipal, Id, Reader, Writer, forget_tokens, not_found
 from server.schemas import LabelerCreate, LabelerPublic, LabelerToken, Me
 from trainer.store import (
     LabelerRecord,
@@ -80,6 +80,7 @@ def create(body: LabelerCreate, writer: Writer, admin: Admin, request: Request) 
         for run_id in body.run_ids:
             grant_run(session, labeler.id, run_id)
         public = _public(session, labeler)
+    forget_tokens(request)
     return LabelerToken(
         **public.model_dump(), token=token, login_url=login_url(_base_url(request), token)
     )
@@ -107,6 +108,7 @@ def rotate(labeler_id: Id, writer: Writer, admin: Admin, request: Request) -> La
         except NotFoundError:
             raise not_found("labeler", labeler_id) from None
         public = _public(session, labeler)
+    forget_tokens(request)
     return LabelerToken(
         **public.model_dump(), token=token, login_url=login_url(_base_url(request), token)
     )
@@ -118,7 +120,7 @@ def rotate(labeler_id: Id, writer: Writer, admin: Admin, request: Request) -> La
     responses={409: {"description": "It is your own token"}},
     summary="Revoke a labeler's token (their verdicts stay)",
 )
-def revoke(labeler_id: Id, writer: Writer, admin: Admin) -> LabelerPublic:
+def revoke(labeler_id: Id, writer: Writer, admin: Admin, request: Request) -> LabelerPublic:
     if labeler_id == admin.labeler_id:
         raise HTTPException(status.HTTP_409_CONFLICT, detail="you cannot revoke your own token")
     with writer.begin() as session:
@@ -126,7 +128,9 @@ def revoke(labeler_id: Id, writer: Writer, admin: Admin) -> LabelerPublic:
             labeler = revoke_labeler(session, labeler_id)
         except NotFoundError:
             raise not_found("labeler", labeler_id) from None
-        return _public(session, labeler)
+        public = _public(session, labeler)
+    forget_tokens(request)
+    return public
 
 
 @router.put(
@@ -134,7 +138,9 @@ def revoke(labeler_id: Id, writer: Writer, admin: Admin) -> LabelerPublic:
     response_model=LabelerPublic,
     summary="Grant a run to a labeler",
 )
-def grant(labeler_id: Id, run_id: Id, writer: Writer, admin: Admin) -> LabelerPublic:
+def grant(
+    labeler_id: Id, run_id: Id, writer: Writer, admin: Admin, request: Request
+) -> LabelerPublic:
     with writer.begin() as session:
         try:
             grant_run(session, labeler_id, run_id)
@@ -142,7 +148,9 @@ def grant(labeler_id: Id, run_id: Id, writer: Writer, admin: Admin) -> LabelerPu
             raise HTTPException(status.HTTP_404_NOT_FOUND, detail=str(exc)) from None
         labeler = get_labeler(session, labeler_id)
         assert labeler is not None
-        return _public(session, labeler)
+        public = _public(session, labeler)
+    forget_tokens(request)
+    return public
 
 
 @router.delete(
@@ -150,7 +158,9 @@ def grant(labeler_id: Id, run_id: Id, writer: Writer, admin: Admin) -> LabelerPu
     response_model=LabelerPublic,
     summary="Take a run away from a labeler",
 )
-def ungrant(labeler_id: Id, run_id: Id, writer: Writer, admin: Admin) -> LabelerPublic:
+def ungrant(
+    labeler_id: Id, run_id: Id, writer: Writer, admin: Admin, request: Request
+) -> LabelerPublic:
     with writer.begin() as session:
         labeler = get_labeler(session, labeler_id)
         if labeler is None:
@@ -159,4 +169,6 @@ def ungrant(labeler_id: Id, run_id: Id, writer: Writer, admin: Admin) -> Labeler
             raise HTTPException(
                 status.HTTP_404_NOT_FOUND, detail=f"run {run_id} is not granted to {labeler_id}"
             )
-        return _public(session, labeler)
+        public = _public(session, labeler)
+    forget_tokens(request)
+    return public
