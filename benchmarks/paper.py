@@ -77,12 +77,24 @@ def cached(path: Path, make) -> dict:
     return result
 
 
-def baseline_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
-    """One PPO run on the true target cost (random init, or BC on ``B_0`` first); cached."""
+def cached_run(make, task_name: str, steps: int, out: Path, job: tuple[str, int]) -> dict:
+    """``make(task_name, method, seed, steps)`` for ``job = (method, seed)``, cached in ``out``."""
+    method, seed = job
     return cached(
         out / f"{task_name}-{method}-seed{seed}.json",
-        lambda: _baseline(task_name, method, seed, steps),
+        lambda: make(task_name, method, seed, steps),
     )
+
+
+def save_figure(fig, name: str) -> Path:
+    """Write ``fig`` to ``benchmarks/figures/<name>`` and close it."""
+    import matplotlib.pyplot as plt
+
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    png = FIGURES / name
+    fig.savefig(png)
+    plt.close(fig)
+    return png
 
 
 def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
@@ -121,10 +133,6 @@ def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
     }
 
 
-def _baseline_job(job: tuple[str, int], *, task_name: str, steps: int, out: Path) -> dict:
-    return baseline_run(task_name, job[0], job[1], steps, out)
-
-
 def baselines(args: argparse.Namespace) -> None:
     t0 = time.perf_counter()
     out = args.out / "baselines"
@@ -133,7 +141,7 @@ def baselines(args: argparse.Namespace) -> None:
         task = get_task(task_name)
         steps = args.steps or task.expert_ppo.oracle_timesteps
         jobs = [(m, s) for m in ("random-init", "bc-finetune") for s in args.seeds]
-        one = functools.partial(_baseline_job, task_name=task_name, steps=steps, out=out)
+        one = functools.partial(cached_run, _baseline, task_name, steps, out)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         summary_path = args.transfer_out / f"{task_name}.json"
@@ -216,10 +224,7 @@ def baselines_section(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    FIGURES.mkdir(parents=True, exist_ok=True)
-    png = FIGURES / f"paper_baselines_{task_name}.png"
-    fig.savefig(png)
-    plt.close(fig)
+    png = save_figure(fig, f"paper_baselines_{task_name}.png")
     wall = sum(r["seconds"] for r in runs)
     lines += ["", f"Wall time of the baseline runs: {wall / 60:.0f} min of one core.", ""]
     lines.append(f"![{task_name} baselines](figures/{png.name})")
@@ -302,25 +307,14 @@ def sloppy_plot(task_name: str, summaries: dict) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    FIGURES.mkdir(parents=True, exist_ok=True)
-    png = FIGURES / f"paper_sloppy_{task_name}.png"
-    fig.savefig(png)
-    plt.close(fig)
-    return png
+    return save_figure(fig, f"paper_sloppy_{task_name}.png")
 
 
 # -- imitation ---------------------------------------------------------------------------
 
 
-def imitation_run(task_name: str, method: str, seed: int, steps: int, out: Path) -> dict:
-    """Adversarial imitation of ``B_0`` from scratch; the basic cost reached. Cached."""
-    return cached(
-        out / f"{task_name}-{method}-seed{seed}.json",
-        lambda: _imitation(task_name, method, seed, steps),
-    )
-
-
 def _imitation(task_name: str, method: str, seed: int, steps: int) -> dict:
+    """Adversarial imitation of ``B_0`` from scratch; the basic cost reached."""
     import dataclasses
 
     import torch
@@ -354,10 +348,6 @@ def _imitation(task_name: str, method: str, seed: int, steps: int) -> dict:
     }
 
 
-def _imitation_job(job: tuple[str, int], *, task_name: str, steps: int, out: Path) -> dict:
-    return imitation_run(task_name, job[0], job[1], steps, out)
-
-
 def imitation(args: argparse.Namespace) -> None:
     import matplotlib
 
@@ -375,7 +365,7 @@ def imitation(args: argparse.Namespace) -> None:
         task = get_task(task_name)
         steps = args.steps or task.expert_ppo.total_timesteps
         jobs = [(m, s) for m in ("airl", "gail") for s in args.seeds]
-        one = functools.partial(_imitation_job, task_name=task_name, steps=steps, out=out)
+        one = functools.partial(cached_run, _imitation, task_name, steps, out)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         ref = json.loads((shipped_dir(task) / "experts.json").read_text())
@@ -408,10 +398,7 @@ def imitation(args: argparse.Namespace) -> None:
         ax.set_ylabel("imitation score (1 = demos, 0 = random)")
         ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
-    FIGURES.mkdir(parents=True, exist_ok=True)
-    png = FIGURES / f"paper_imitation_{'-'.join(t.split('-')[0] for t in args.tasks)}.png"
-    fig.savefig(png)
-    plt.close(fig)
+    png = save_figure(fig, f"paper_imitation_{'-'.join(t.split('-')[0] for t in args.tasks)}.png")
     print(f"## Paper: distribution learning ({stamp()}, {time.perf_counter() - t0:.0f} s)")
     print()
     steps_flag = f" --steps {args.steps}" if args.steps else ""
