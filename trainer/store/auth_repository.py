@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session
 from trainer.store.convert import labeler_record
 from trainer.store.models import LABELER_ROLES, LabelerRow, RunGrantRow, RunRow, utcnow
 from trainer.store.records import LabelerRecord
-from trainer.store.repository import NotFoundError, add_in_savepoint
+from trainer.store.repository import NotFoundError, add_in_savepoint, get_or_add
 from trainer.types import LabelerKind
 
 logger = logging.getLogger(__name__)
@@ -118,15 +118,15 @@ def grant_run(session: Session, labeler_id: int, run_id: int) -> None:
         raise NotFoundError(f"labelers id {labeler_id} does not exist")
     if session.get(RunRow, run_id) is None:
         raise NotFoundError(f"runs id {run_id} does not exist")
-    exists = session.scalar(
-        select(RunGrantRow.id).where(
-            RunGrantRow.labeler_id == labeler_id, RunGrantRow.run_id == run_id
-        )
+    get_or_add(
+        session,
+        lambda: session.scalar(
+            select(RunGrantRow).where(
+                RunGrantRow.labeler_id == labeler_id, RunGrantRow.run_id == run_id
+            )
+        ),
+        lambda: RunGrantRow(labeler_id=labeler_id, run_id=run_id),
     )
-    if exists is None:
-        error = add_in_savepoint(session, RunGrantRow(labeler_id=labeler_id, run_id=run_id))
-        if error is not None and not has_grant(session, labeler_id, run_id):
-            raise error  # not a concurrent grant of the same run
 
 
 def revoke_grant(session: Session, labeler_id: int, run_id: int) -> bool:

@@ -27,7 +27,7 @@ from trainer.store.models import (
     utcnow,
 )
 from trainer.store.records import CandidateRecord, EpisodeRecord, VerdictRecord
-from trainer.store.repository import NotFoundError, add_in_savepoint, effective_verdicts
+from trainer.store.repository import NotFoundError, effective_verdicts, get_or_add
 from trainer.types import CandidateSource, SelectionReason, Verdict
 
 DEFAULT_LABELERS_PER_CANDIDATE = 1
@@ -82,18 +82,14 @@ def set_labelers_per_candidate(session: Session, run_id: int, count: int) -> Non
     """How many labelers each candidate of the run needs (>= 1)."""
     if count < 1:
         raise ValueError(f"labelers_per_candidate must be >= 1, got {count}")
-    row = session.get(RunLabelingRow, run_id)
-    if row is None:
-        error = add_in_savepoint(
-            session, RunLabelingRow(run_id=run_id, labelers_per_candidate=count)
-        )
-        if error is None:
-            return
-        row = session.get(RunLabelingRow, run_id)  # a concurrent transaction added it
-        if row is None:
-            raise error
-    row.labelers_per_candidate = count
-    session.flush()
+    row, added = get_or_add(
+        session,
+        lambda: session.get(RunLabelingRow, run_id),
+        lambda: RunLabelingRow(run_id=run_id, labelers_per_candidate=count),
+    )
+    if not added:
+        row.labelers_per_candidate = count
+        session.flush()
 
 
 def labelers_per_candidate(session: Session, run_id: int) -> int:
@@ -116,20 +112,16 @@ def close_episode(session: Session, episode_id: int, *, closed_by: int | None) -
     """
     if session.get(EpisodeRow, episode_id) is None:
         raise NotFoundError(f"episodes id {episode_id} does not exist")
-    row = session.get(EpisodeClosureRow, episode_id)
-    if row is None:
-        error = add_in_savepoint(
-            session, EpisodeClosureRow(episode_id=episode_id, closed_by=closed_by)
-        )
-        if error is None:
-            return
-        row = session.get(EpisodeClosureRow, episode_id)  # a concurrent close added it
-        if row is None:
-            raise error
-    # A closure of an earlier, thrown-away batch of this episode, or a concurrent one: renew.
-    row.closed_by = closed_by
-    row.closed_at = utcnow()
-    session.flush()
+    row, added = get_or_add(
+        session,
+        lambda: session.get(EpisodeClosureRow, episode_id),
+        lambda: EpisodeClosureRow(episode_id=episode_id, closed_by=closed_by),
+    )
+    if not added:
+        # A closure of an earlier, thrown-away batch of this episode, or a concurrent one.
+        row.closed_by = closed_by
+        row.closed_at = utcnow()
+        session.flush()
 
 
 def is_closed(session: Session, episode_id: int) -> bool:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar, cast
 
 from sqlalchemy import CursorResult, Select, delete, func, select
@@ -104,6 +104,25 @@ def add_in_savepoint(session: Session, row: Base) -> IntegrityError | None:
     except IntegrityError as error:
         return error
     return None
+
+
+def get_or_add(
+    session: Session, look: Callable[[], RowT | None], make: Callable[[], RowT]
+) -> tuple[RowT, bool]:
+    """The row ``look()`` finds, else ``make()`` added (:func:`add_in_savepoint`); and
+    whether it was added. A concurrent transaction that adds it first wins: its row is
+    returned, found by a second ``look()``; if even that finds none, the refusal is raised."""
+    row = look()
+    if row is not None:
+        return row, False
+    new = make()
+    error = add_in_savepoint(session, new)
+    if error is None:
+        return new, True
+    row = look()
+    if row is None:
+        raise error
+    return row, False
 
 
 def _require(session: Session, model: type[RowT], row_id: int) -> RowT:
@@ -326,17 +345,14 @@ def get_or_create_labeler(
 
     An existing labeler is returned as stored, even if ``kind`` or ``role`` differ.
     """
-    row = session.scalar(select(LabelerRow).where(LabelerRow.name == name))
-    if row is None:
-        new = LabelerRow(name=name, kind=LabelerKind(kind), role=role)
-        error = add_in_savepoint(session, new)
-        if error is None:
-            logger.info("created labeler %d (%s, %s, %s)", new.id, name, kind, role)
-            return labeler_record(new)
-        # Another transaction added the name since the look above: use its row.
-        row = session.scalar(select(LabelerRow).where(LabelerRow.name == name))
-        if row is None:
-            raise error
+    row, added = get_or_add(
+        session,
+        lambda: session.scalar(select(LabelerRow).where(LabelerRow.name == name)),
+        lambda: LabelerRow(name=name, kind=LabelerKind(kind), role=role),
+    )
+    if added:
+        logger.info("created labeler %d (%s, %s, %s)", row.id, name, kind, role)
+        return labeler_record(row)
     if row.kind != kind or row.role != role:
         logger.warning(
             "labeler %s exists as %s/%s, not %s/%s", name, row.kind, row.role, kind, role
