@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from sqlalchemy.orm import Session, sessionmaker
 
 from trainer.store import (
+    LabelerRecord,
     NameTakenError,
     count_admins,
     create_labeler,
@@ -56,8 +57,11 @@ class Principal:
 def authenticate(session: Session, token: str) -> Principal | None:
     """The principal a token belongs to, or None for an unknown or revoked token."""
     labeler = labeler_by_token_hash(session, token_hash(token))
-    if labeler is None:
-        return None
+    return None if labeler is None else principal_of(session, labeler)
+
+
+def principal_of(session: Session, labeler: LabelerRecord) -> Principal:
+    """The principal of a labeler as the store has them now (their granted runs)."""
     runs = (
         frozenset() if labeler.role == "admin" else frozenset(granted_run_ids(session, labeler.id))
     )

@@ -16,7 +16,7 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 
-from server.auth import COOKIE_NAME, authenticate
+from server.auth import COOKIE_NAME
 from server.deps import get_principal, lookup
 
 log = logging.getLogger(__name__)
@@ -59,14 +59,13 @@ def add_pages(app: FastAPI, frontend: Path | None = None) -> None:
         request: Request, token: Annotated[str | None, Query(max_length=200)] = None
     ) -> Response:
         if token is not None:  # the printed link or the form: trade the token for a cookie
-            with request.app.state.reader.begin() as session:
-                principal = authenticate(session, token.strip())
-            if principal is None:
+            token = token.strip()
+            if lookup(request.app.state.reader, token) is None:
                 return sign_in_form('<p class="error" role="alert">This token is not valid.</p>')
             response = RedirectResponse("/", status_code=status.HTTP_303_SEE_OTHER)
             response.set_cookie(
                 COOKIE_NAME,
-                token.strip(),
+                token,
                 httponly=True,
                 samesite="strict",
                 secure=request.app.state.settings.secure_cookie,

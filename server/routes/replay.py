@@ -9,7 +9,7 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Query, Request, status
 from pydantic import BaseModel, Field
 
-from server.auth import Principal
+from server.auth import principal_of
 from server.deps import CurrentPrincipal, Reader
 from server.routes.candidates import visible_candidate
 
@@ -58,20 +58,14 @@ def replay_link(
 def may_see_candidate(reader, labeler_id: int, candidate_id: int) -> bool:
     """Whether the labeler, as the store has them now (not revoked, their grants), may see
     the candidate: the check behind a replay link's grant."""
-    from trainer.store import get_labeler, granted_run_ids
+    from trainer.store import get_labeler
 
     with reader.begin() as session:
         labeler = get_labeler(session, labeler_id)
         if labeler is None or labeler.revoked_at is not None:
             return False
-        runs = (
-            frozenset()
-            if labeler.role == "admin"
-            else frozenset(granted_run_ids(session, labeler_id))
-        )
-        who = Principal(labeler.id, labeler.name, labeler.role, runs)
         try:
-            visible_candidate(session, candidate_id, who)
+            visible_candidate(session, candidate_id, principal_of(session, labeler))
         except HTTPException:
             return False
     return True

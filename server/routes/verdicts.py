@@ -8,6 +8,9 @@ episode that no longer awaits verdicts (409).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+
 from fastapi import APIRouter, HTTPException, Response, status
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -24,7 +27,6 @@ from trainer.store import (
     VerdictRecord,
     add_verdicts,
     candidate_with_episode,
-    get_episode_by_id,
     is_closed,
     labelers_per_candidate,
     labeling_status,
@@ -83,7 +85,8 @@ def _store_verdicts(
         stored = verdicts_by_keys(
             session, {k for i in items if (k := _stored_key(who, i.idempotency_key))}
         )
-        fresh: list[tuple[int, VerdictCreate, int]] = []  # (position, item, episode id)
+        fresh: list[tuple[int, VerdictCreate, EpisodeRecord]] = []  # (position, item, episode)
+        closed = functools.cache(lambda episode_id: is_closed(session, episode_id))
         for position, item in enumerate(items):
             replay = stored.get(_stored_key(who, item.idempotency_key) or "")
             if replay is not None:
@@ -94,10 +97,11 @@ def _store_verdicts(
                         "another verdict",
                     )
                 continue
-            episode = _open_episode(session, item.candidate_id, found[item.candidate_id], who)
+            episode = _open_episode(item.candidate_id, found[item.candidate_id], who, closed)
             fresh.append((position, item, episode))
-        for episode_id in sorted({e for _, _, e in fresh}):
-            _check_rejections(session, episode_id, who, fresh, loc=loc)
+        episodes = {episode.id: episode for _, _, episode in fresh}
+        for episode_id in sorted(episodes):
+            _check_rejections(session, episodes[episode_id], who, fresh, loc=loc)
         try:
             records = add_verdicts(
                 session,
@@ -118,12 +122,12 @@ def _store_verdicts(
 
 
 def _open_episode(
-    session: Session,
     candidate_id: int,
     found: tuple[CandidateRecord, EpisodeRecord] | None,
     who: Principal,
-) -> int:
-    """The id of the candidate's episode, if it takes verdicts now; else 404 or 409."""
+    closed: Callable[[int], bool],
+) -> EpisodeRecord:
+    """The candidate's episode, if it takes verdicts now; else 404 or 409."""
     if found is None or not who.may_see(found[1].run_id):
         raise not_found("candidate", candidate_id)
     candidate, episode = found
@@ -132,32 +136,31 @@ def _open_episode(
             status.HTTP_409_CONFLICT,
             detail=f"candidate {candidate_id} is a demonstration: it takes no verdicts",
         )
-    if episode.state is not EpisodeState.AWAITING_VERDICTS or is_closed(session, episode.id):
+    if episode.state is not EpisodeState.AWAITING_VERDICTS or closed(episode.id):
         state = "closed" if episode.state is EpisodeState.AWAITING_VERDICTS else episode.state
         raise HTTPException(
             status.HTTP_409_CONFLICT,
             detail=f"episode {episode.id} of candidate {candidate_id} is {state}: "
             "verdicts can no longer change",
         )
-    return episode.id
+    return episode
 
 
 def _check_rejections(
     session: Session,
-    episode_id: int,
+    episode: EpisodeRecord,
     who: Principal,
-    fresh: list[tuple[int, VerdictCreate, int]],
+    fresh: list[tuple[int, VerdictCreate, EpisodeRecord]],
     *,
     loc: list,
 ) -> None:
-    mine = [(p, i) for p, i, e in fresh if e == episode_id]
+    episode_id = episode.id
+    mine = [(p, i) for p, i, e in fresh if e.id == episode_id]
     if all(i.verdict is Verdict.ACCEPT for _, i in mine):
         # An acceptance never adds a rejection: it leaves a candidate's reject votes as they
         # are and adds to (or keeps) its voters, so the majority can only move to accept.
         return
     changes = {(i.candidate_id, who.labeler_id): Verdict(i.verdict) for _, i in mine}
-    episode = get_episode_by_id(session, episode_id)
-    assert episode is not None
     required = labelers_per_candidate(session, episode.run_id)
     after = labeling_status(session, episode_id, required=required, changes=changes)
     if after.rejected > after.max_rejections:
