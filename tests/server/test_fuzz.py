@@ -54,6 +54,7 @@ def api(data_dir, factory, admin_token):
         make_batch(factory, data_dir)
         make_batch(factory, data_dir, labelers_per_candidate=2)
         client.admin = bearer(admin_token)
+        client.admin_id = client.get("/api/me", headers=client.admin).json()["id"]
         yield client
 
 
@@ -75,6 +76,12 @@ def test_no_server_error_no_schema_break_no_way_in_without_a_token(case, api):
     headers.pop("Authorization", None)
 
     response = api.request(**kwargs, headers={**headers, **api.admin})
+    if (
+        operation == "POST /api/labelers/{labeler_id}/token"
+        and response.status_code == 200
+        and response.json()["id"] == api.admin_id
+    ):
+        api.admin = bearer(response.json()["token"])  # the admin's own token was rotated
     sent[(operation, "admin", response.status_code)] += 1
     case.validate_response(response, checks=CHECKS)
 
@@ -92,7 +99,7 @@ def assert_kept_out(response, what: str) -> None:
         return
     detail = response.json().get("detail") if "json" in response.headers["content-type"] else ""
     if response.status_code == 422:
-        assert all(error["type"] == "json_invalid" for error in detail), seen
+        assert detail and all(error["type"] == "json_invalid" for error in detail), seen
     elif response.status_code == 400:
         assert detail == "There was an error parsing the body", seen
     else:

@@ -55,6 +55,7 @@ def test_kill_9_during_load_keeps_every_acknowledged_verdict(store, tmp_path):
             log=tmp_path / "server.log",
         )
         acknowledged |= load.acknowledged
+        assert load.transport_errors > 0 and load.acknowledged < load.sent  # killed mid-load
         assert load.server_errors == 0 and load.locked == 0
         assert check.integrity in ("ok", "n/a")
         assert (check.lost, check.duplicated) == (0, 0), trial
