@@ -19,6 +19,7 @@ from server.auth import Principal
 from server.deps import CurrentPrincipal, SerialWriter, Writer, not_found
 from server.routes.views import verdict_public
 from server.schemas import VerdictBatchCreate, VerdictBatchPublic, VerdictCreate, VerdictPublic
+from trainer.emulator import max_rejections
 from trainer.store import (
     CandidateRecord,
     EpisodeRecord,
@@ -28,9 +29,8 @@ from trainer.store import (
     add_verdicts,
     candidate_with_episode,
     is_closed,
-    labelers_per_candidate,
-    labeling_status,
     lock_episodes,
+    rejections_after,
     verdicts_by_keys,
 )
 from trainer.store import VerdictCreate as StoreVerdict
@@ -103,7 +103,7 @@ def _store_verdicts(
         for episode_id in sorted(episodes):
             _check_rejections(session, episodes[episode_id], who, fresh, loc=loc)
         try:
-            records = add_verdicts(
+            added = add_verdicts(
                 session,
                 [
                     StoreVerdict(
@@ -113,11 +113,15 @@ def _store_verdicts(
                         response_ms=item.response_ms,
                         idempotency_key=_stored_key(who, item.idempotency_key),
                     )
-                    for item in items
+                    for _, item, _ in fresh
                 ],
+                keys_looked_up=True,
             )
-        except IdempotencyConflictError as exc:
+        except IdempotencyConflictError as exc:  # a key used twice within this batch
             raise HTTPException(status.HTTP_409_CONFLICT, detail=str(exc)) from None
+    records = [stored.get(_stored_key(who, i.idempotency_key) or "") for i in items]
+    for (position, _, _), record in zip(fresh, added, strict=True):
+        records[position] = record
     return records, bool(fresh)
 
 
@@ -161,16 +165,15 @@ def _check_rejections(
         # are and adds to (or keeps) its voters, so the majority can only move to accept.
         return
     changes = {(i.candidate_id, who.labeler_id): Verdict(i.verdict) for _, i in mine}
-    required = labelers_per_candidate(session, episode.run_id)
-    after = labeling_status(session, episode_id, required=required, changes=changes)
-    if after.rejected > after.max_rejections:
+    candidates, rejected = rejections_after(session, episode_id, changes)
+    if rejected > max_rejections(candidates):
         rejects = [p for p, i in mine if i.verdict is Verdict.REJECT]
         # In a batch, point at the last rejection of this episode; else at the one field.
         at = [*loc, rejects[-1], "verdict"] if len(loc) > 1 and rejects else ["body", "verdict"]
         raise _unprocessable(
             at,
-            f"this would reject {after.rejected} of the {after.candidates} candidates of "
-            f"episode {episode_id}; at most {after.max_rejections} (half the batch) may be "
+            f"this would reject {rejected} of the {candidates} candidates of "
+            f"episode {episode_id}; at most {max_rejections(candidates)} (half the batch) may be "
             "rejected",
         )
 

@@ -400,6 +400,44 @@ def test_changed_verdict_adds_a_row_and_the_latest_counts(
         }
 
 
+def test_rejections_after_agrees_with_labeling_status(
+    factory: sessionmaker[Session], run_id: int
+) -> None:
+    """The verdict route's one-aggregate count against the full status, over random
+    histories of changed verdicts by three labelers, with random requested changes (a tie
+    rejects in both)."""
+    import random
+
+    labelers = labeler_ids(factory, "a", "b", "c")
+    rng = random.Random(0)
+    with factory.begin() as session:
+        episode = store.create_episode(session, run_id, 1, state=EpisodeState.AWAITING_VERDICTS)
+        cands = [
+            c.id
+            for c in store.add_candidates(
+                session, episode.id, [make_candidate(i) for i in range(8)]
+            )
+        ]
+        demo = store.add_candidates(session, episode.id, [make_candidate(8, CandidateSource.DEMO)])
+        store.add_verdicts(session, [VerdictCreate(demo[0].id, labelers[0], Verdict.REJECT)])
+    for _ in range(25):
+        with factory.begin() as session:
+            history = [
+                VerdictCreate(rng.choice(cands), rng.choice(labelers), rng.choice(list(Verdict)))
+                for _ in range(rng.randrange(6))
+            ]
+            store.add_verdicts(session, history)
+            changes = {
+                (rng.choice(cands), rng.choice(labelers)): rng.choice(list(Verdict))
+                for _ in range(rng.randrange(4))
+            }
+            full = store.labeling_status(session, episode.id, required=1, changes=changes)
+            assert store.rejections_after(session, episode.id, changes) == (
+                full.candidates,
+                full.rejected,
+            )
+
+
 def test_verdicts_of_other_episodes_are_not_counted(
     factory: sessionmaker[Session], run_id: int, episode_id: int
 ) -> None:

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime
 
-from sqlalchemy import func, select
+from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session
 
 from trainer.emulator import max_rejections
@@ -27,7 +27,12 @@ from trainer.store.models import (
     utcnow,
 )
 from trainer.store.records import CandidateRecord, EpisodeRecord, VerdictRecord
-from trainer.store.repository import NotFoundError, effective_verdicts, get_or_add
+from trainer.store.repository import (
+    NotFoundError,
+    effective_verdicts,
+    get_or_add,
+    latest_verdict_ids,
+)
 from trainer.types import CandidateSource, SelectionReason, Verdict
 
 DEFAULT_LABELERS_PER_CANDIDATE = 1
@@ -181,6 +186,52 @@ def labeling_status(
         required=required,
         closed=is_closed(session, episode_id),
     )
+
+
+def rejections_after(
+    session: Session, episode_id: int, changes: Mapping[tuple[int, int], Verdict]
+) -> tuple[int, int]:
+    """``(candidates, rejected)`` of an episode's batch as if ``changes`` were stored.
+
+    The same count as ``labeling_status(...).rejected``, for the verdict route's check of
+    each request: the candidates that ``changes`` leaves alone are counted in one aggregate
+    query, and only the changed ones' effective verdicts are read.
+    """
+    changed = {candidate_id for candidate_id, _ in changes}
+    latest = latest_verdict_ids(episode_id)
+    rejects = func.sum(case((VerdictRow.verdict == Verdict.REJECT, 1), else_=0))
+    per_candidate = (
+        select(VerdictRow.candidate_id)
+        .join(CandidateRow, CandidateRow.id == VerdictRow.candidate_id)
+        .where(
+            VerdictRow.id.in_(latest),
+            VerdictRow.candidate_id.not_in(changed),
+            CandidateRow.source == CandidateSource.GENERATED,
+        )
+        .group_by(VerdictRow.candidate_id)
+        .having(2 * rejects >= func.count())
+        .subquery()
+    )
+    rejected = session.scalar(select(func.count()).select_from(per_candidate)) or 0
+    given: dict[int, dict[int, Verdict]] = {}
+    rows = session.execute(
+        select(VerdictRow.candidate_id, VerdictRow.labeler_id, VerdictRow.verdict).where(
+            VerdictRow.id.in_(latest), VerdictRow.candidate_id.in_(changed)
+        )
+    )
+    for candidate_id, labeler_id, verdict in rows:
+        given.setdefault(candidate_id, {})[labeler_id] = Verdict(verdict)
+    # The caller changes generated candidates only (a demonstration takes no verdicts).
+    for (candidate_id, labeler_id), verdict in changes.items():
+        given.setdefault(candidate_id, {})[labeler_id] = verdict
+    rejected += sum(majority(v) is Verdict.REJECT for v in given.values())
+    candidates = session.scalar(
+        select(func.count()).where(
+            CandidateRow.episode_id == episode_id,
+            CandidateRow.source == CandidateSource.GENERATED,
+        )
+    )
+    return int(candidates or 0), int(rejected)
 
 
 def candidate_verdicts(

@@ -366,11 +366,16 @@ def get_labeler(session: Session, labeler_id: int) -> LabelerRecord | None:
     return None if row is None else labeler_record(row)
 
 
-def add_verdicts(session: Session, verdicts: Sequence[VerdictCreate]) -> list[VerdictRecord]:
+def add_verdicts(
+    session: Session, verdicts: Sequence[VerdictCreate], *, keys_looked_up: bool = False
+) -> list[VerdictRecord]:
     """Store judgements, one row each, in the caller's transaction; return them in order.
 
     A verdict whose idempotency key is already stored (earlier, or earlier in this batch) is
     not added again: the stored row is returned in its place, so a client may retry safely.
+    ``keys_looked_up`` says the caller has already found none of the keys stored, in this
+    transaction (the verdict route, which answers replays itself): the lookup is skipped,
+    and a key stored meanwhile still fails on its UNIQUE constraint.
 
     Raises:
         IdempotencyConflictError: A stored key belongs to a different judgement.
@@ -380,7 +385,7 @@ def add_verdicts(session: Session, verdicts: Sequence[VerdictCreate]) -> list[Ve
     """
     keys = {v.idempotency_key for v in verdicts if v.idempotency_key is not None}
     by_key: dict[str, VerdictRow] = {}
-    if keys:
+    if keys and not keys_looked_up:
         stored = session.scalars(select(VerdictRow).where(VerdictRow.idempotency_key.in_(keys)))
         by_key = {row.idempotency_key: row for row in stored if row.idempotency_key}
     rows: list[VerdictRow] = []
@@ -419,7 +424,7 @@ def add_verdicts(session: Session, verdicts: Sequence[VerdictCreate]) -> list[Ve
     return [verdict_record(row) for row in rows]
 
 
-def _latest_verdict_ids(episode_id: int) -> Select[tuple[int | None]]:
+def latest_verdict_ids(episode_id: int) -> Select[tuple[int | None]]:
     """Subquery: the id of each labeler's latest verdict on each candidate of the episode."""
     return (
         select(func.max(VerdictRow.id))
@@ -437,7 +442,7 @@ def effective_verdicts(session: Session, episode_id: int) -> dict[int, dict[int,
     """
     rows = session.execute(
         select(VerdictRow.candidate_id, VerdictRow.labeler_id, VerdictRow.verdict).where(
-            VerdictRow.id.in_(_latest_verdict_ids(episode_id))
+            VerdictRow.id.in_(latest_verdict_ids(episode_id))
         )
     )
     result: dict[int, dict[int, Verdict]] = {}
@@ -450,7 +455,7 @@ def count_verdicts(session: Session, episode_id: int) -> dict[Verdict, int]:
     """How many effective verdicts of each kind an episode has (every kind present, maybe 0)."""
     rows = session.execute(
         select(VerdictRow.verdict, func.count())
-        .where(VerdictRow.id.in_(_latest_verdict_ids(episode_id)))
+        .where(VerdictRow.id.in_(latest_verdict_ids(episode_id)))
         .group_by(VerdictRow.verdict)
     )
     counts = dict.fromkeys(Verdict, 0)
