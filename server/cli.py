@@ -49,13 +49,17 @@ def _writable_dir(path: Path) -> Path:
     return path
 
 
-def _task(name: str):
-    from trainer.tasks import get_task
+def _task(name: str, *, transfer: bool = False):
+    """The named task; with ``transfer``, one that a run can be made of."""
+    from trainer.tasks import get_task, require_transfer
 
     try:
-        return get_task(name)
+        task = get_task(name)
+        return require_transfer(task) if transfer else task
     except KeyError as exc:
         raise CliError(exc.args[0] + " (see `winnow tasks`)") from None
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def cmd_tasks(args: argparse.Namespace) -> None:
@@ -65,6 +69,7 @@ def cmd_tasks(args: argparse.Namespace) -> None:
     for task in all_tasks():
         shipped = "demos shipped" if (shipped_dir(task) / "demos.npz").exists() else "no demos"
         print(f"{task.name:<24} {task.description}  [{shipped}]")
+    print("(tasks without a target task are for `benchmarks/paper.py imitation` only)")
 
 
 def cmd_demos(args: argparse.Namespace) -> None:
@@ -98,7 +103,7 @@ def cmd_train(args: argparse.Namespace) -> None:
     from trainer.emulator import Emulator, EmulatorSettings
     from trainer.experts import shipped_dir
 
-    task = _task(args.task)
+    task = _task(args.task, transfer=True)
     if not args.emulator:
         raise CliError(
             "without --emulator the verdicts come from people: start `winnow serve` instead"
@@ -191,7 +196,7 @@ def cmd_serve(args: argparse.Namespace) -> None:
     from trainer.run import open_store
 
     settings = _serve_settings(args)
-    task = _task(settings.task)
+    task = _task(settings.task, transfer=True)
     if settings.budget not in _budgets():
         raise CliError(f"unknown budget {settings.budget!r}; choose one of {', '.join(_budgets())}")
     _writable_dir(settings.data_dir)

@@ -60,7 +60,8 @@ def train_ppo(
     the BC-pretrain-then-fine-tune baseline); the curve then starts with its cost at step 0.
     """
     cfg = task.expert_ppo
-    env = make_vec_env(lambda: CostReward(task.make_env(), cost), n_envs=cfg.n_envs, seed=seed)
+    make_env = task.expert_env or task.make_env
+    env = make_vec_env(lambda: CostReward(make_env(), cost), n_envs=cfg.n_envs, seed=seed)
     model = new_ppo(env, cfg, seed=seed, ent_coef=cfg.ent_coef)
     curve: list[CurvePoint] = []
     rng = np.random.default_rng(seed + 10_000)

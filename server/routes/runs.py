@@ -67,12 +67,14 @@ def new_run(
 
 def transfer_config(body: RunCreate) -> TransferConfig:
     """The worker's config for a run request; 422 naming the field at fault."""
-    from trainer.tasks import get_task
+    from trainer.tasks import get_task, require_transfer
 
     try:
-        task = get_task(body.task)
+        task = require_transfer(get_task(body.task))
     except KeyError as exc:
         raise _invalid("task", exc.args[0]) from None
+    except ValueError as exc:
+        raise _invalid("task", str(exc)) from None
     emulator = None if body.emulator is None else EmulatorSettings(**body.emulator.model_dump())
     try:
         return TransferConfig.for_task(
@@ -104,7 +106,9 @@ def list_all(reader: Reader, who: CurrentPrincipal) -> list[RunPublic]:
 @router.post(
     "", response_model=RunPublic, status_code=status.HTTP_201_CREATED, summary="Create a run"
 )
-def create(body: RunCreate, writer: Writer, settings: SettingsDep, admin: Admin) -> RunPublic:
+def create(
+    body: RunCreate, writer: Writer, reader: Reader, settings: SettingsDep, admin: Admin
+) -> RunPublic:
     config = transfer_config(body)
     run = new_run(
         writer,
@@ -112,7 +116,7 @@ def create(body: RunCreate, writer: Writer, settings: SettingsDep, admin: Admin)
         data_dir=settings.data_dir,
         labelers_per_candidate=body.labelers_per_candidate,
     )
-    with writer.begin() as session:
+    with reader.begin() as session:  # the answer only reads: no need to queue for the writer
         return run_public(session, run)
 
 

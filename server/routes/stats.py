@@ -102,7 +102,7 @@ def tasks(who: CurrentPrincipal) -> list[TaskPublic]:
             demos=(shipped_dir(task) / "demos.npz").is_file(),
             references=references_public(task.name) if who.is_admin else None,
         )
-        for task in all_tasks()
+        for task in all_tasks(transfer_only=True)
     ]
 
 

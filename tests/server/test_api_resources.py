@@ -38,6 +38,7 @@ def test_create_run_then_pause_resume_stop(client, factory):
 def test_create_run_validates_fields(client):
     cases = [
         ({"task": "no-such-task"}, "task"),
+        ({"task": "hopper"}, "task"),
         ({"task": "mountaincar-two-peaks", "budget": "huge"}, "budget"),
         ({"task": "mountaincar-two-peaks", "beta": 2}, "beta"),
         ({"task": "mountaincar-two-peaks", "labelers_per_candidate": 0}, "labelers_per_candidate"),
@@ -49,6 +50,8 @@ def test_create_run_validates_fields(client):
         assert response.status_code == 422, body
         assert response.json()["detail"][0]["loc"][-1] == field, response.json()
     assert "known tasks" in client.post("/api/runs", json={"task": "x"}).json()["detail"][0]["msg"]
+    refused = client.post("/api/runs", json={"task": "hopper"}).json()["detail"][0]["msg"]
+    assert "distribution learning only" in refused and "reacher-two-targets" in refused
 
 
 def test_episodes_and_candidates(client, batch):

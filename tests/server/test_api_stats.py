@@ -18,6 +18,7 @@ def _give(client, token, candidate_id, verdict, response_ms=None):
 def test_tasks_list_the_registry_with_references_for_admins_only(client, make_labeler):
     tasks = {t["name"]: t for t in client.get("/api/tasks").json()}
     assert {"mountaincar-two-peaks", "reacher-two-targets"} <= tasks.keys()
+    assert "hopper" not in tasks  # no target task: POST /api/runs refuses it
     shipped = json.loads((SHIPPED / "reacher-two-targets" / "experts.json").read_text())
     reacher = tasks["reacher-two-targets"]
     assert reacher["demos"] is True and reacher["description"]

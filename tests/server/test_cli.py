@@ -20,6 +20,20 @@ def test_unknown_task_lists_the_known_ones(capsys):
     assert "unknown task 'no-such-task'" in err and "reacher-two-targets" in err
 
 
+def test_a_distribution_learning_task_cannot_be_trained(capsys):
+    code, _, err = _run(capsys, "train", "--task", "walker2d", "--emulator")
+    assert code == 2
+    assert err.count("\n") == 1
+    assert "no target task" in err and "halfcheetah-backward" in err
+
+
+def test_tasks_lists_every_task(capsys):
+    code, out, _ = _run(capsys, "tasks")
+    assert code == 0
+    for name in ("mountaincar-two-peaks", "reacher-two-targets", "halfcheetah-backward", "hopper"):
+        assert name in out
+
+
 def test_bad_budget_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["train", "--budget", "huge", "--emulator"])

@@ -42,6 +42,18 @@ def half_cheetah(settings: RenderSettings) -> MujocoRenderer:
     return MujocoRenderer(model, settings, track_body="torso")
 
 
+def hopper(settings: RenderSettings) -> MujocoRenderer:
+    """Hopper-v5, side view following the torso."""
+    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("hopper.xml")))
+    return MujocoRenderer(model, settings, track_body="torso")
+
+
+def walker2d(settings: RenderSettings) -> MujocoRenderer:
+    """Walker2d-v5, side view following the torso."""
+    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("walker2d_v5.xml")))
+    return MujocoRenderer(model, settings, track_body="torso")
+
+
 def reacher(settings: RenderSettings) -> MujocoRenderer:
     """Reacher-v5, fixed top-down view of the whole arena."""
     model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("reacher.xml")))

@@ -9,6 +9,7 @@ from trainer.tasks.base import (
     get_task,
     physical_state,
     register,
+    require_transfer,
 )
 
 __all__ = [
@@ -20,4 +21,5 @@ __all__ = [
     "get_task",
     "physical_state",
     "register",
+    "require_transfer",
 ]

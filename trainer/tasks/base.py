@@ -66,6 +66,12 @@ class Task:
         emulator_temperature: default ``T`` of the emulator, chosen from the spread of
             ``C_h`` under the basic expert (see ``winnow demos`` output).
         expert_ppo: PPO settings for the mode experts and the oracle.
+        expert_env: the environment the PPO experts and the oracle train in, if not
+            ``make_env`` (Hopper and Walker2d: with gymnasium's early termination on a fall,
+            without which PPO settles for standing still); they are evaluated, and record
+            demos, in ``make_env``.
+        transfer: ``False`` for an environment kept for distribution learning only (its
+            ``c_tar`` is ``c_b``): it has experts and demos, but no run can be made of it.
     """
 
     name: str
@@ -82,6 +88,8 @@ class Task:
     demo_mode: Callable[[np.ndarray], int] | None = None
     learner_overrides: tuple[str, ...] = ()
     oracle_mode: int | None = None
+    expert_env: Callable[[], gym.Env] | None = None
+    transfer: bool = True
 
     def hidden_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The emulator's per-step ``c_h = c_tar - c_b``."""
@@ -139,11 +147,25 @@ def get_task(name: str) -> Task:
         raise KeyError(f"unknown task {name!r}; known tasks: {known}") from None
 
 
-def all_tasks() -> list[Task]:
+def all_tasks(*, transfer_only: bool = False) -> list[Task]:
+    """Every registered task by name; ``transfer_only`` leaves out those kept for
+    distribution learning only (``Task.transfer`` false)."""
     _load_builtin()
-    return [_REGISTRY[name] for name in sorted(_REGISTRY)]
+    tasks = [_REGISTRY[name] for name in sorted(_REGISTRY)]
+    return [t for t in tasks if t.transfer or not transfer_only]
+
+
+def require_transfer(task: Task) -> Task:
+    """``task`` if runs can be made of it; otherwise a ValueError that names the ones that can."""
+    if not task.transfer:
+        known = ", ".join(t.name for t in all_tasks(transfer_only=True))
+        raise ValueError(
+            f"task {task.name!r} has no target task (it is for distribution learning only); "
+            f"transfer tasks: {known}"
+        )
+    return task
 
 
 def _load_builtin() -> None:
     # Imported lazily so that importing the registry costs nothing and makes no env.
-    from trainer.tasks import halfcheetah, mountaincar, reacher  # noqa: F401
+    from trainer.tasks import halfcheetah, locomotion, mountaincar, reacher  # noqa: F401

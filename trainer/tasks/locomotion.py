@@ -1,0 +1,155 @@
+"""Hopper and Walker2d, for distribution learning only (the paper's first experiment).
+
+These tasks have one mode and no target: ``c_tar = c_b``, so there is nothing to transfer
+(``transfer=False``: ``winnow train`` and ``POST /api/runs`` refuse them). They exist so that
+``winnow demos`` can train their PPO experts and ``benchmarks/paper.py imitation`` can compare
+Winnow's IRL with GAIL on the experts' demonstrations, on the same code path as the transfer
+tasks.
+
+The basic cost is gymnasium's v5 reward with its default weights, negated and written on the
+observation before the step (the torso's x velocity ``qvel[0]`` stands in for the x
+displacement over the step): ``c_b = -(v_x + healthy) + 1e-3 |a|^2``. The episode never
+terminates early, so every trajectory is ``HORIZON`` long as the rest of Winnow expects; a
+fallen walker simply stops earning the healthy bonus. The experts alone train with gymnasium's
+early termination on a fall (``Task.expert_env``): without it PPO settled for standing
+still (Hopper, 1M steps: 0.07 m/s). The environments' own reward and info are dropped, as
+for every task.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
+from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
+
+from trainer.tasks.base import PPOSettings, Task, register
+
+HORIZON = 500
+"""4 s at dt = 0.008 (frame skip 4 of 0.002 s): several hops or strides, at half the cost
+of gymnasium's 1000-step limit per rollout."""
+DT = 0.008
+CONTROL_WEIGHT = 1e-3
+HEALTHY_REWARD = 1.0
+
+
+@dataclass(frozen=True)
+class _Body:
+    """Where a planar walker's state sits in its v5 observation, and when it is healthy."""
+
+    vx: int
+    """Index of ``qvel[0]`` (observation = ``qpos[1:]`` then ``qvel``)."""
+    z_range: tuple[float, float]
+    angle_range: tuple[float, float]
+    state_limit: float | None
+    """Hopper also requires ``|qpos[2:]|, |qvel| < 100``; Walker2d does not."""
+
+    def healthy(self, obs: np.ndarray) -> np.ndarray:
+        z, angle = obs[:, 0], obs[:, 1]
+        ok = (self.z_range[0] < z) & (z < self.z_range[1])
+        ok &= (self.angle_range[0] < angle) & (angle < self.angle_range[1])
+        if self.state_limit is not None:
+            ok &= np.all(np.abs(obs[:, 1:]) < self.state_limit, axis=1)
+        return ok.astype(np.float64)
+
+    def cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        velocity = obs[:, self.vx].astype(np.float64)
+        control = CONTROL_WEIGHT * np.square(actions).sum(axis=1)
+        return -(velocity + HEALTHY_REWARD * self.healthy(obs)) + control
+
+
+HOPPER = _Body(vx=5, z_range=(0.7, np.inf), angle_range=(-0.2, 0.2), state_limit=100.0)
+WALKER = _Body(vx=8, z_range=(0.8, 2.0), angle_range=(-1.0, 1.0), state_limit=None)
+
+
+class _NoReward(gym.Wrapper):
+    """Reward 0 and an empty info (both carry the forward velocity)."""
+
+    def step(self, action):
+        obs, _, terminated, truncated, _ = self.env.step(action)
+        return obs, 0.0, terminated, truncated, {}
+
+
+def make_hopper(*, terminate: bool = False) -> gym.Env:
+    env = HopperEnv(terminate_when_unhealthy=terminate)
+    return gym.wrappers.TimeLimit(_NoReward(env), max_episode_steps=HORIZON)
+
+
+def make_walker(*, terminate: bool = False) -> gym.Env:
+    env = Walker2dEnv(terminate_when_unhealthy=terminate)
+    return gym.wrappers.TimeLimit(_NoReward(env), max_episode_steps=HORIZON)
+
+
+def hopper_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_b`` of Hopper: ``-(v_x + healthy) + 1e-3 |a|^2``."""
+    return HOPPER.cost(obs, actions)
+
+
+def walker_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_b`` of Walker2d: ``-(v_x + healthy) + 1e-3 |a|^2``."""
+    return WALKER.cost(obs, actions)
+
+
+def make_hopper_renderer(settings):
+    from trainer.gl import configure_gl
+
+    configure_gl()  # before mujoco is first imported
+    from trainer.render.presets import hopper
+
+    return hopper(settings)
+
+
+def make_walker_renderer(settings):
+    from trainer.gl import configure_gl
+
+    configure_gl()
+    from trainer.render.presets import walker2d
+
+    return walker2d(settings)
+
+
+_EXPERT = PPOSettings(total_timesteps=1_000_000, oracle_timesteps=1_000_000)
+"""The repo's PPO defaults for 1M steps: the single mode's expert is the "oracle" of
+``c_tar = c_b``, so ``winnow demos`` trains one policy (learning curves in
+benchmarks/RESULTS.md, "Distribution learning")."""
+
+HOPPER_TASK = register(
+    Task(
+        name="hopper",
+        description="Hopper-v5, hop forward (distribution learning only: no target task).",
+        make_env=make_hopper,
+        horizon=HORIZON,
+        dt=DT,
+        basic_cost=hopper_cost,
+        target_cost=hopper_cost,
+        mode_costs=(hopper_cost,),
+        expert_env=functools.partial(make_hopper, terminate=True),
+        oracle_mode=0,
+        renderer="trainer.tasks.locomotion:make_hopper_renderer",
+        emulator_temperature=1.0,
+        expert_ppo=_EXPERT,
+        transfer=False,
+    )
+)
+
+WALKER_TASK = register(
+    Task(
+        name="walker2d",
+        description="Walker2d-v5, walk forward (distribution learning only: no target task).",
+        make_env=make_walker,
+        horizon=HORIZON,
+        dt=DT,
+        basic_cost=walker_cost,
+        target_cost=walker_cost,
+        mode_costs=(walker_cost,),
+        expert_env=functools.partial(make_walker, terminate=True),
+        oracle_mode=0,
+        renderer="trainer.tasks.locomotion:make_walker_renderer",
+        emulator_temperature=1.0,
+        expert_ppo=_EXPERT,
+        transfer=False,
+    )
+)
