@@ -8,9 +8,6 @@ episode that no longer awaits verdicts (409).
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
-
 from fastapi import APIRouter, HTTPException, Response, status
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -21,16 +18,14 @@ from server.routes.views import verdict_public
 from server.schemas import VerdictBatchCreate, VerdictBatchPublic, VerdictCreate, VerdictPublic
 from trainer.emulator import max_rejections
 from trainer.store import (
-    CandidateRecord,
-    EpisodeRecord,
     IdempotencyConflictError,
     IdempotencyRaceError,
     VerdictRecord,
+    VerdictTarget,
     add_verdicts,
-    candidate_with_episode,
-    is_closed,
     lock_episodes,
     rejections_after,
+    verdict_target,
     verdicts_by_keys,
 )
 from trainer.store import VerdictCreate as StoreVerdict
@@ -80,13 +75,12 @@ def _store_verdicts(
     with writer.begin() as session:
         # Lock the episodes first, then look the keys up: a concurrent twin of this request
         # (same key) has then either committed, and is replayed, or not started.
-        found = {i.candidate_id: candidate_with_episode(session, i.candidate_id) for i in items}
-        lock_episodes(session, {pair[1].id for pair in found.values() if pair is not None})
+        found = {i.candidate_id: verdict_target(session, i.candidate_id) for i in items}
+        lock_episodes(session, {t.episode_id for t in found.values() if t is not None})
         stored = verdicts_by_keys(
             session, {k for i in items if (k := _stored_key(who, i.idempotency_key))}
         )
-        fresh: list[tuple[int, VerdictCreate, EpisodeRecord]] = []  # (position, item, episode)
-        closed = functools.cache(lambda episode_id: is_closed(session, episode_id))
+        fresh: list[tuple[int, VerdictCreate, int]] = []  # (position, item, episode id)
         for position, item in enumerate(items):
             replay = stored.get(_stored_key(who, item.idempotency_key) or "")
             if replay is not None:
@@ -97,11 +91,10 @@ def _store_verdicts(
                         "another verdict",
                     )
                 continue
-            episode = _open_episode(item.candidate_id, found[item.candidate_id], who, closed)
-            fresh.append((position, item, episode))
-        episodes = {episode.id: episode for _, _, episode in fresh}
-        for episode_id in sorted(episodes):
-            _check_rejections(session, episodes[episode_id], who, fresh, loc=loc)
+            target = _open_target(item.candidate_id, found[item.candidate_id], who)
+            fresh.append((position, item, target.episode_id))
+        for episode_id in sorted({e for _, _, e in fresh}):
+            _check_rejections(session, episode_id, who, fresh, loc=loc)
         try:
             added = add_verdicts(
                 session,
@@ -125,41 +118,34 @@ def _store_verdicts(
     return records, bool(fresh)
 
 
-def _open_episode(
-    candidate_id: int,
-    found: tuple[CandidateRecord, EpisodeRecord] | None,
-    who: Principal,
-    closed: Callable[[int], bool],
-) -> EpisodeRecord:
-    """The candidate's episode, if it takes verdicts now; else 404 or 409."""
-    if found is None or not who.may_see(found[1].run_id):
+def _open_target(candidate_id: int, target: VerdictTarget | None, who: Principal) -> VerdictTarget:
+    """The candidate, if its episode takes verdicts now; else 404 or 409."""
+    if target is None or not who.may_see(target.run_id):
         raise not_found("candidate", candidate_id)
-    candidate, episode = found
-    if candidate.source is not CandidateSource.GENERATED:
+    if target.source is not CandidateSource.GENERATED:
         raise HTTPException(
             status.HTTP_409_CONFLICT,
             detail=f"candidate {candidate_id} is a demonstration: it takes no verdicts",
         )
-    if episode.state is not EpisodeState.AWAITING_VERDICTS or closed(episode.id):
-        state = "closed" if episode.state is EpisodeState.AWAITING_VERDICTS else episode.state
+    if target.episode_state is not EpisodeState.AWAITING_VERDICTS or target.closed:
+        state = "closed" if target.closed else target.episode_state
         raise HTTPException(
             status.HTTP_409_CONFLICT,
-            detail=f"episode {episode.id} of candidate {candidate_id} is {state}: "
+            detail=f"episode {target.episode_id} of candidate {candidate_id} is {state}: "
             "verdicts can no longer change",
         )
-    return episode
+    return target
 
 
 def _check_rejections(
     session: Session,
-    episode: EpisodeRecord,
+    episode_id: int,
     who: Principal,
-    fresh: list[tuple[int, VerdictCreate, EpisodeRecord]],
+    fresh: list[tuple[int, VerdictCreate, int]],
     *,
     loc: list,
 ) -> None:
-    episode_id = episode.id
-    mine = [(p, i) for p, i, e in fresh if e.id == episode_id]
+    mine = [(p, i) for p, i, e in fresh if e == episode_id]
     if all(i.verdict is Verdict.ACCEPT for _, i in mine):
         # An acceptance never adds a rejection: it leaves a candidate's reject votes as they
         # are and adds to (or keeps) its voters, so the majority can only move to accept.

@@ -438,6 +438,30 @@ def test_rejections_after_agrees_with_labeling_status(
             )
 
 
+def test_verdict_target_and_a_closure_of_a_thrown_away_batch(
+    factory: sessionmaker[Session], run_id: int, episode_id: int
+) -> None:
+    (alice,) = labeler_ids(factory, "alice")
+    first = candidate_ids(factory, episode_id)[0]
+    with factory.begin() as session:
+        target = store.verdict_target(session, first)
+        assert (target.episode_id, target.run_id, target.closed) == (episode_id, run_id, False)
+        assert target.source is CandidateSource.GENERATED
+        assert target.episode_state is EpisodeState.AWAITING_VERDICTS
+        assert store.verdict_target(session, 10**9) is None
+        store.close_episode(session, episode_id, closed_by=alice)
+        assert store.verdict_target(session, first).closed and store.is_closed(session, episode_id)
+    # A worker that redoes the episode throws the batch away and adds a new one: the old
+    # closure does not close it.
+    time.sleep(0.01)
+    with factory.begin() as session:
+        store.delete_episode_candidates(session, episode_id)
+        (fresh,) = store.add_candidates(session, episode_id, [make_candidate(0)])
+    with factory.begin() as session:
+        assert not store.verdict_target(session, fresh.id).closed
+        assert not store.is_closed(session, episode_id)
+
+
 def test_verdicts_of_other_episodes_are_not_counted(
     factory: sessionmaker[Session], run_id: int, episode_id: int
 ) -> None:
@@ -622,7 +646,7 @@ def test_64_bit_ids_are_looked_up_not_refused(factory: sessionmaker[Session]) ->
         with factory.begin() as session:
             assert store.get_run(session, big) is None
             assert store.get_candidate(session, big) is None
-            assert store.candidate_with_episode(session, big) is None
+            assert store.verdict_target(session, big) is None
             assert store.granted_run_ids(session, big) == set()
             store.lock_episodes(session, {big})
     with factory.begin() as session:

@@ -22,8 +22,8 @@ from trainer.store.engine import make_engine, session_factory, sqlite_url
 from trainer.store.labeling import (
     LabelingStatus,
     VerdictEntry,
+    VerdictTarget,
     candidate_verdicts,
-    candidate_with_episode,
     close_episode,
     is_closed,
     labelers_per_candidate,
@@ -35,6 +35,7 @@ from trainer.store.labeling import (
     run_verdicts,
     selection_reasons,
     set_labelers_per_candidate,
+    verdict_target,
     verdicts_by_keys,
 )
 from trainer.store.models import Base
@@ -90,10 +91,10 @@ __all__ = [
     "VerdictCreate",
     "VerdictEntry",
     "VerdictRecord",
+    "VerdictTarget",
     "add_candidates",
     "add_verdicts",
     "candidate_verdicts",
-    "candidate_with_episode",
     "close_episode",
     "count_admins",
     "count_verdicts",
@@ -138,5 +139,6 @@ __all__ = [
     "set_run_state",
     "set_token_hash",
     "sqlite_url",
+    "verdict_target",
     "verdicts_by_keys",
 ]

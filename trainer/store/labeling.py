@@ -15,7 +15,7 @@ from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session
 
 from trainer.emulator import max_rejections
-from trainer.store.convert import candidate_record, episode_record, verdict_record
+from trainer.store.convert import candidate_record, verdict_record
 from trainer.store.models import (
     CandidateRow,
     EpisodeClosureRow,
@@ -26,14 +26,14 @@ from trainer.store.models import (
     VerdictRow,
     utcnow,
 )
-from trainer.store.records import CandidateRecord, EpisodeRecord, VerdictRecord
+from trainer.store.records import CandidateRecord, VerdictRecord
 from trainer.store.repository import (
     NotFoundError,
     effective_verdicts,
     get_or_add,
-    latest_verdict_ids,
+    is_latest_verdict,
 )
-from trainer.types import CandidateSource, SelectionReason, Verdict
+from trainer.types import CandidateSource, EpisodeState, SelectionReason, Verdict
 
 DEFAULT_LABELERS_PER_CANDIDATE = 1
 
@@ -194,29 +194,37 @@ def rejections_after(
     """``(candidates, rejected)`` of an episode's batch as if ``changes`` were stored.
 
     The same count as ``labeling_status(...).rejected``, for the verdict route's check of
-    each request: the candidates that ``changes`` leaves alone are counted in one aggregate
-    query, and only the changed ones' effective verdicts are read.
+    each request: the candidates that ``changes`` leaves alone are counted in one query
+    (a correlated tally per candidate), and only the changed ones' effective verdicts are read.
     """
     changed = {candidate_id for candidate_id, _ in changes}
-    latest = latest_verdict_ids(episode_id)
-    rejects = func.sum(case((VerdictRow.verdict == Verdict.REJECT, 1), else_=0))
-    per_candidate = (
-        select(VerdictRow.candidate_id)
-        .join(CandidateRow, CandidateRow.id == VerdictRow.candidate_id)
-        .where(
-            VerdictRow.id.in_(latest),
-            VerdictRow.candidate_id.not_in(changed),
-            CandidateRow.source == CandidateSource.GENERATED,
+    tally = (
+        select(
+            (func.count() > 0)
+            & (
+                2 * func.sum(case((VerdictRow.verdict == Verdict.REJECT, 1), else_=0))
+                >= func.count()
+            )
         )
-        .group_by(VerdictRow.candidate_id)
-        .having(2 * rejects >= func.count())
-        .subquery()
+        .where(VerdictRow.candidate_id == CandidateRow.id, is_latest_verdict())
+        .correlate(CandidateRow)
+        .scalar_subquery()
     )
-    rejected = session.scalar(select(func.count()).select_from(per_candidate)) or 0
+    generated = (
+        CandidateRow.episode_id == episode_id,
+        CandidateRow.source == CandidateSource.GENERATED,
+    )
+    candidates = session.scalar(select(func.count()).where(*generated)) or 0
+    rejected = (
+        session.scalar(
+            select(func.count()).where(*generated, CandidateRow.id.not_in(changed), tally)
+        )
+        or 0
+    )
     given: dict[int, dict[int, Verdict]] = {}
     rows = session.execute(
         select(VerdictRow.candidate_id, VerdictRow.labeler_id, VerdictRow.verdict).where(
-            VerdictRow.id.in_(latest), VerdictRow.candidate_id.in_(changed)
+            VerdictRow.candidate_id.in_(changed), is_latest_verdict()
         )
     )
     for candidate_id, labeler_id, verdict in rows:
@@ -225,13 +233,7 @@ def rejections_after(
     for (candidate_id, labeler_id), verdict in changes.items():
         given.setdefault(candidate_id, {})[labeler_id] = verdict
     rejected += sum(majority(v) is Verdict.REJECT for v in given.values())
-    candidates = session.scalar(
-        select(func.count()).where(
-            CandidateRow.episode_id == episode_id,
-            CandidateRow.source == CandidateSource.GENERATED,
-        )
-    )
-    return int(candidates or 0), int(rejected)
+    return int(candidates), int(rejected)
 
 
 def candidate_verdicts(
@@ -303,13 +305,40 @@ def lock_episodes(session: Session, episode_ids: set[int]) -> None:
         )
 
 
-def candidate_with_episode(
-    session: Session, candidate_id: int
-) -> tuple[CandidateRecord, EpisodeRecord] | None:
-    """A candidate and its episode in one query, or None for an unknown id."""
+@dataclass(frozen=True)
+class VerdictTarget:
+    """What a verdict request needs to know of its candidate, from one query."""
+
+    candidate_id: int
+    source: CandidateSource
+    episode_id: int
+    run_id: int
+    episode_state: EpisodeState
+    closed: bool
+    """The episode's current batch was closed (see ``is_closed``)."""
+
+
+def verdict_target(session: Session, candidate_id: int) -> VerdictTarget | None:
+    """The candidate's source, episode, run and closure, or None for an unknown id."""
     row = session.execute(
-        select(CandidateRow, EpisodeRow)
+        select(
+            CandidateRow.source,
+            EpisodeRow.id,
+            EpisodeRow.run_id,
+            EpisodeRow.state,
+            EpisodeClosureRow.closed_at,
+        )
         .join(EpisodeRow, EpisodeRow.id == CandidateRow.episode_id)
+        .outerjoin(EpisodeClosureRow, EpisodeClosureRow.episode_id == EpisodeRow.id)
         .where(CandidateRow.id == candidate_id)
     ).first()
-    return None if row is None else (candidate_record(row[0]), episode_record(row[1]))
+    if row is None:
+        return None
+    source, episode_id, run_id, state, closed_at = row
+    closed = False
+    if closed_at is not None:  # rare: only then is the batch's start looked up
+        started = _batch_started(session, episode_id)
+        closed = started is not None and closed_at >= started
+    return VerdictTarget(
+        candidate_id, CandidateSource(source), episode_id, run_id, EpisodeState(state), closed
+    )

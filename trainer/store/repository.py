@@ -13,9 +13,9 @@ import logging
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar, cast
 
-from sqlalchemy import CursorResult, Select, delete, func, select
+from sqlalchemy import ColumnElement, CursorResult, delete, func, select
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, aliased
 
 from trainer.store.convert import (
     candidate_record,
@@ -424,13 +424,22 @@ def add_verdicts(
     return [verdict_record(row) for row in rows]
 
 
-def latest_verdict_ids(episode_id: int) -> Select[tuple[int | None]]:
-    """Subquery: the id of each labeler's latest verdict on each candidate of the episode."""
-    return (
-        select(func.max(VerdictRow.id))
-        .join(CandidateRow, CandidateRow.id == VerdictRow.candidate_id)
-        .where(CandidateRow.episode_id == episode_id)
-        .group_by(VerdictRow.candidate_id, VerdictRow.labeler_id)
+def is_latest_verdict() -> ColumnElement[bool]:
+    """``VerdictRow`` is its labeler's latest verdict on its candidate: no later row exists.
+
+    One covering seek in ``ix_verdicts_candidate_labeler`` per row, where grouping an
+    episode's verdicts by (candidate, labeler) for their latest ids sorted them in a temporary
+    B-tree: 3-5x slower on SQLite with 4,800 verdicts in an episode.
+    """
+    later = aliased(VerdictRow)
+    return ~(
+        select(later.id)  # the rowid: the index covers the seek
+        .where(
+            later.candidate_id == VerdictRow.candidate_id,
+            later.labeler_id == VerdictRow.labeler_id,
+            later.id > VerdictRow.id,
+        )
+        .exists()
     )
 
 
@@ -441,9 +450,9 @@ def effective_verdicts(session: Session, episode_id: int) -> dict[int, dict[int,
         ``candidate_id -> {labeler_id -> verdict}``; candidates with no verdict are absent.
     """
     rows = session.execute(
-        select(VerdictRow.candidate_id, VerdictRow.labeler_id, VerdictRow.verdict).where(
-            VerdictRow.id.in_(latest_verdict_ids(episode_id))
-        )
+        select(VerdictRow.candidate_id, VerdictRow.labeler_id, VerdictRow.verdict)
+        .join(CandidateRow, CandidateRow.id == VerdictRow.candidate_id)
+        .where(CandidateRow.episode_id == episode_id, is_latest_verdict())
     )
     result: dict[int, dict[int, Verdict]] = {}
     for candidate_id, labeler_id, verdict in rows:
@@ -455,7 +464,8 @@ def count_verdicts(session: Session, episode_id: int) -> dict[Verdict, int]:
     """How many effective verdicts of each kind an episode has (every kind present, maybe 0)."""
     rows = session.execute(
         select(VerdictRow.verdict, func.count())
-        .where(VerdictRow.id.in_(latest_verdict_ids(episode_id)))
+        .join(CandidateRow, CandidateRow.id == VerdictRow.candidate_id)
+        .where(CandidateRow.episode_id == episode_id, is_latest_verdict())
         .group_by(VerdictRow.verdict)
     )
     counts = dict.fromkeys(Verdict, 0)
