@@ -48,6 +48,10 @@ class IRLSettings:
     """L2 weight decay (AdamW) of the cost network."""
     entropy_weight: float = 1.0
     """Weight of ``-log pi`` in the policy's reward (1 is the paper's ``log D - log(1-D)``)."""
+    selected_episodes: int = 1
+    """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
+    (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
+    larger and steadier target than one batch's accepted half."""
     discriminator: str = "airl"
     """``airl``: the paper's ``D = exp(-c) / (exp(-c) + pi)``, reward ``log D - log(1 - D)``.
     ``gail``: a plain classifier ``D = sigmoid(-c)`` and reward ``-log(1 - D)`` (GAIL), for
@@ -56,6 +60,8 @@ class IRLSettings:
     def __post_init__(self) -> None:
         if self.discriminator not in ("airl", "gail"):
             raise ValueError(f"discriminator must be 'airl' or 'gail', got {self.discriminator!r}")
+        if self.selected_episodes < 1:
+            raise ValueError(f"selected_episodes must be >= 1, got {self.selected_episodes}")
 
 
 class CostNet(nn.Module):

@@ -194,7 +194,7 @@ class TransferWorker:
         budget = self.config.budget_settings
         rng = _seed_episode(self.config.seed, index)
         episode = self._begin_episode(index)
-        previous = self._selected_of(index - 1)
+        previous = self.training_set(index)
         steps = budget.first_episode_steps if index == 1 else budget.episode_steps
 
         t0 = time.perf_counter()
@@ -348,6 +348,12 @@ class TransferWorker:
             # Interrupted before its selection: throw its batch away and do it again.
             delete_episode_candidates(session, episode.id)
             return set_episode_state(session, episode.id, EpisodeState.TRAINING)
+
+    def training_set(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
+        """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
+        the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default)."""
+        first = 0 if index == 1 else max(1, index - self.config.irl.selected_episodes)
+        return [member for j in range(first, index) for member in self._selected_of(j)]
 
     def _selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         with self.factory.begin() as session:

@@ -66,6 +66,22 @@ def test_smoke_run_fills_the_store(factory, data_dir, task):
         assert db.execute("select state from runs").fetchone()[0] == RunState.DONE.value
 
 
+def test_pooled_selected_sets(factory, data_dir):
+    """``irl.selected_episodes=2``: episode 3 would imitate B_1 and B_2 together, never B_0."""
+    config = _config().with_overrides(["irl.selected_episodes=2"])
+    run = resume_or_create(factory, config, data_dir)
+    worker = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir)
+    worker.run_all()
+    with factory.begin() as session:
+        e0, e1, e2 = list_episodes(session, run.id)
+        sizes = [len(selected_candidates(session, e.id)) for e in (e0, e1, e2)]
+    assert len(worker.training_set(1)) == sizes[0]
+    assert len(worker.training_set(2)) == sizes[1]
+    assert len(worker.training_set(3)) == sizes[1] + sizes[2]
+    with pytest.raises(ValueError, match="selected_episodes"):
+        _config().with_overrides(["irl.selected_episodes=0"])
+
+
 class _Crash(Exception):
     pass
 
