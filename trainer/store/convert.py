@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import copy
+from typing import Any
+
+from sqlalchemy import Row
 
 from trainer.store.models import CandidateRow, EpisodeRow, LabelerRow, RunRow, VerdictRow
 from trainer.store.records import (
@@ -74,8 +77,9 @@ def labeler_record(row: LabelerRow) -> LabelerRecord:
     )
 
 
-def verdict_record(row: VerdictRow) -> VerdictRecord:
-    """A detached copy of ``row``, enums as enums."""
+def verdict_record(row: VerdictRow | Row[Any]) -> VerdictRecord:
+    """A detached copy of ``row`` (an ORM object or a plain row of its columns), enums as
+    enums."""
     return VerdictRecord(
         id=row.id,
         candidate_id=row.candidate_id,

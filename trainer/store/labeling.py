@@ -287,7 +287,9 @@ def verdicts_by_keys(session: Session, keys: set[str]) -> dict[str, VerdictRecor
     """The stored verdicts with these idempotency keys, by key."""
     if not keys:
         return {}
-    rows = session.scalars(select(VerdictRow).where(VerdictRow.idempotency_key.in_(keys)))
+    # Plain rows, not ORM objects: this runs on every verdict request.
+    columns = VerdictRow.__table__.columns
+    rows = session.execute(select(*columns).where(VerdictRow.idempotency_key.in_(keys)))
     return {row.idempotency_key: verdict_record(row) for row in rows if row.idempotency_key}
 
 

@@ -9,6 +9,7 @@ over one row per judgement, never kept by hand (STYLE.md 8).
 from __future__ import annotations
 
 import copy
+import functools
 import logging
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar, cast
@@ -424,6 +425,7 @@ def add_verdicts(
     return [verdict_record(row) for row in rows]
 
 
+@functools.cache  # one immutable expression: building it anew per query cost 4 % of a verdict
 def is_latest_verdict() -> ColumnElement[bool]:
     """``VerdictRow`` is its labeler's latest verdict on its candidate: no later row exists.
 
