@@ -27,6 +27,12 @@ def test_a_distribution_learning_task_cannot_be_trained(capsys):
     assert "no target task" in err and "halfcheetah-backward" in err
 
 
+def test_serve_refuses_a_distribution_learning_task(capsys, tmp_path):
+    code, _, err = _run(capsys, "serve", "--task", "hopper", "--data-dir", str(tmp_path / "d"))
+    assert code == 2 and err.count("\n") == 1 and "no target task" in err
+    assert not (tmp_path / "d").exists()  # refused before anything was made
+
+
 def test_tasks_lists_every_task(capsys):
     code, out, _ = _run(capsys, "tasks")
     assert code == 0
