@@ -313,7 +313,9 @@ def sloppy_plot(task_name: str, summaries: dict) -> Path:
 # -- imitation ---------------------------------------------------------------------------
 
 
-def _imitation(task_name: str, method: str, seed: int, steps: int) -> dict:
+def _imitation(
+    task_name: str, method: str, seed: int, steps: int, overrides: tuple[str, ...] = ()
+) -> dict:
     """Adversarial imitation of ``B_0`` from scratch; the basic cost reached."""
     import dataclasses
 
@@ -326,6 +328,7 @@ def _imitation(task_name: str, method: str, seed: int, steps: int) -> dict:
     torch.set_num_threads(1)
     task = get_task(task_name)
     config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
+    config = config.with_overrides(list(overrides))
     irl = dataclasses.replace(config.irl, discriminator=method)
     demos = load_demos(shipped_dir(task) / "demos.npz")
     rng = np.random.default_rng([seed, 7])
@@ -365,7 +368,8 @@ def imitation(args: argparse.Namespace) -> None:
         task = get_task(task_name)
         steps = args.steps or task.expert_ppo.total_timesteps
         jobs = [(m, s) for m in ("airl", "gail") for s in args.seeds]
-        one = functools.partial(cached_run, _imitation, task_name, steps, out)
+        make = functools.partial(_imitation, overrides=tuple(args.set))
+        one = functools.partial(cached_run, make, task_name, steps, out)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         ref = json.loads((shipped_dir(task) / "experts.json").read_text())
@@ -402,6 +406,9 @@ def imitation(args: argparse.Namespace) -> None:
     print(f"## Paper: distribution learning ({stamp()}, {time.perf_counter() - t0:.0f} s)")
     print()
     steps_flag = f" --steps {args.steps}" if args.steps else ""
+    steps_flag += "".join(f" --set {item}" for item in args.set)
+    if args.out != OUT:
+        steps_flag += f" --out {args.out}"
     print(f"    python benchmarks/paper.py imitation --tasks {' '.join(args.tasks)}{steps_flag}")
     print()
     print(
@@ -461,6 +468,12 @@ def main() -> None:
     fig = sub.add_parser("imitation", parents=[common])
     fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
     fig.add_argument("--steps", type=int, help="environment steps (default: the experts')")
+    fig.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        help="learner setting for both methods, e.g. irl.state_only=true (use a new --out)",
+    )
     fig = sub.add_parser("sloppy", parents=[common])
     fig.add_argument("--task", default="mountaincar-two-peaks")
     fig.add_argument("extra", nargs="*", help="more `winnow train` flags, after --")

@@ -137,6 +137,15 @@ async def load(
     return Load(latencies, time.perf_counter() - t0, acknowledged, errors)
 
 
+def uvicorn_stack() -> str:
+    """Which HTTP parser and event loop uvicorn's "auto" picks here (both servers alike)."""
+    import importlib.util
+
+    http = "httptools" if importlib.util.find_spec("httptools") else "h11"
+    loop = "uvloop" if importlib.util.find_spec("uvloop") else "asyncio"
+    return f"{http}, {loop}"
+
+
 def start(kind: str, port: int, data_dir: Path) -> subprocess.Popen:
     proc = subprocess.Popen(
         [sys.executable, __file__, "--serve", kind, str(port), str(data_dir)],
@@ -273,8 +282,8 @@ def main() -> None:
     )
     print()
     print(
-        f"{args.clients} concurrent clients on loopback, single verdicts, uvicorn defaults; "
-        f"medians of {args.repeats} alternating runs:"
+        f"{args.clients} concurrent clients on loopback, single verdicts, uvicorn defaults "
+        f"({uvicorn_stack()}); medians of {args.repeats} alternating runs:"
     )
     print()
     print("| server | requests | verdicts/s | p50 ms | p99 ms | errors |")
