@@ -96,7 +96,14 @@ class Load:
 
 
 async def load(
-    port: int, tokens: list[str], ids: list[int], *, requests: int, seconds: float, tag: str
+    port: int,
+    tokens: list[str],
+    ids: list[int],
+    *,
+    requests: int,
+    seconds: float,
+    tag: str,
+    reject_every: int = 0,
 ) -> Load:
     latencies: list[float] = []
     acknowledged: set[str] = set()
@@ -117,9 +124,13 @@ async def load(
                 if i % 10 == 1 and last is not None:  # every tenth: a retry of the last one
                     body = last
                 else:
+                    at = (n * 7 + i) % len(ids)
+                    # Every ``reject_every``-th candidate is rejected by everyone: a share of
+                    # the batch well inside the half-rejected cap, each one checked against it.
+                    reject = reject_every and at % reject_every == 0
                     body = {
-                        "candidate_id": ids[(n * 7 + i) % len(ids)],
-                        "verdict": "accept",
+                        "candidate_id": ids[at],
+                        "verdict": "reject" if reject else "accept",
                         "response_ms": 1000.0,
                         "idempotency_key": f"{tag}c{n}-{i}",
                     }
@@ -229,6 +240,12 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=30.0, help="per server, at most")
     parser.add_argument("--candidates", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=3, help="alternating runs per server")
+    parser.add_argument(
+        "--reject-every",
+        type=int,
+        default=0,
+        help="reject every n-th candidate (each rejection is checked against the half cap)",
+    )
     parser.add_argument("--first-batch", nargs="*", default=["smoke"], help="budgets to time")
     parser.add_argument("--task", default="reacher-two-targets", help="task for the first batch")
     parser.add_argument("--first-batch-timeout", type=float, default=600.0)
@@ -258,6 +275,7 @@ def main() -> None:
                                 requests=args.requests,
                                 seconds=args.seconds,
                                 tag=f"r{repeat}",
+                                reject_every=args.reject_every,
                             )
                         )
                     )
@@ -279,6 +297,7 @@ def main() -> None:
     print(
         f"    python benchmarks/server.py --clients {args.clients} --requests {args.requests} "
         f"--repeats {args.repeats}"
+        + (f" --reject-every {args.reject_every}" if args.reject_every else "")
     )
     print()
     print(
