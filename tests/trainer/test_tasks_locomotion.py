@@ -90,3 +90,16 @@ def test_shipped_demos_walk_forward(name):
     # Healthy and moving forward on average: far below a standing body's cost of -1 a step.
     costs = np.array([d.basic_cost for d in demos]) / task.horizon
     assert costs.mean() < -1.5, costs.mean()
+
+
+@pytest.mark.parametrize("name", sorted(ENVS))
+def test_renderer_draws_a_demonstration(name):
+    from trainer.render import RenderSettings
+    from trainer.render.batch import resolve_factory
+
+    task = get_task(name)
+    demo = load_demos(shipped_dir(task) / "demos.npz")[0]
+    with resolve_factory(task.renderer)(RenderSettings(width=64, height=64)) as renderer:
+        frames = list(renderer.frames(demo.qpos[:3]))
+    assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
+    assert frames[0].std() > 0  # a scene, not a blank image

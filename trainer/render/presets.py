@@ -36,22 +36,25 @@ def gymnasium_asset(name: str) -> Path:
     return path
 
 
+def _following_torso(xml: str, settings: RenderSettings) -> MujocoRenderer:
+    """A planar walker of gymnasium's, side view following its torso."""
+    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset(xml)))
+    return MujocoRenderer(model, settings, track_body="torso")
+
+
 def half_cheetah(settings: RenderSettings) -> MujocoRenderer:
     """HalfCheetah-v5, side view following the torso."""
-    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("half_cheetah.xml")))
-    return MujocoRenderer(model, settings, track_body="torso")
+    return _following_torso("half_cheetah.xml", settings)
 
 
 def hopper(settings: RenderSettings) -> MujocoRenderer:
     """Hopper-v5, side view following the torso."""
-    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("hopper.xml")))
-    return MujocoRenderer(model, settings, track_body="torso")
+    return _following_torso("hopper.xml", settings)
 
 
 def walker2d(settings: RenderSettings) -> MujocoRenderer:
     """Walker2d-v5, side view following the torso."""
-    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("walker2d_v5.xml")))
-    return MujocoRenderer(model, settings, track_body="torso")
+    return _following_torso("walker2d_v5.xml", settings)
 
 
 def reacher(settings: RenderSettings) -> MujocoRenderer:

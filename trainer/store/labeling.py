@@ -138,6 +138,11 @@ def is_closed(session: Session, episode_id: int) -> bool:
     closed_at = session.scalar(
         select(EpisodeClosureRow.closed_at).where(EpisodeClosureRow.episode_id == episode_id)
     )
+    return _closes_current_batch(session, episode_id, closed_at)
+
+
+def _closes_current_batch(session: Session, episode_id: int, closed_at: datetime | None) -> bool:
+    """A closure at ``closed_at`` (None: none) closes the episode's current batch."""
     if closed_at is None:
         return False
     started = _batch_started(session, episode_id)
@@ -337,10 +342,7 @@ def verdict_target(session: Session, candidate_id: int) -> VerdictTarget | None:
     if row is None:
         return None
     source, episode_id, run_id, state, closed_at = row
-    closed = False
-    if closed_at is not None:  # rare: only then is the batch's start looked up
-        started = _batch_started(session, episode_id)
-        closed = started is not None and closed_at >= started
+    closed = _closes_current_batch(session, episode_id, closed_at)  # no query without closure
     return VerdictTarget(
         candidate_id, CandidateSource(source), episode_id, run_id, EpisodeState(state), closed
     )

@@ -425,13 +425,13 @@ def add_verdicts(
     return [verdict_record(row) for row in rows]
 
 
-@functools.cache  # one immutable expression: building it anew per query cost 4 % of a verdict
+@functools.cache  # one immutable expression, built once instead of on every query
 def is_latest_verdict() -> ColumnElement[bool]:
     """``VerdictRow`` is its labeler's latest verdict on its candidate: no later row exists.
 
-    One covering seek in ``ix_verdicts_candidate_labeler`` per row, where grouping an
-    episode's verdicts by (candidate, labeler) for their latest ids sorted them in a temporary
-    B-tree: 3-5x slower on SQLite with 4,800 verdicts in an episode.
+    One covering seek in ``ix_verdicts_candidate_labeler`` per row; grouping an episode's
+    verdicts by (candidate, labeler) for their latest ids made SQLite sort them in a temporary
+    B-tree (EXPLAIN QUERY PLAN), which was the slower plan.
     """
     later = aliased(VerdictRow)
     return ~(

@@ -3,6 +3,7 @@
 from trainer.tasks.base import (
     CostFn,
     CostReward,
+    NoReward,
     PPOSettings,
     Task,
     all_tasks,
@@ -15,6 +16,7 @@ from trainer.tasks.base import (
 __all__ = [
     "CostFn",
     "CostReward",
+    "NoReward",
     "PPOSettings",
     "Task",
     "all_tasks",

@@ -96,6 +96,15 @@ class Task:
         return self.target_cost(obs, actions) - self.basic_cost(obs, actions)
 
 
+class NoReward(gym.Wrapper):
+    """Reward 0 and an empty info, for environments whose own reward or info carries a cost
+    (gymnasium's locomotion tasks: the forward velocity) that the learner must not see."""
+
+    def step(self, action):
+        obs, _, terminated, truncated, _ = self.env.step(action)
+        return obs, 0.0, terminated, truncated, {}
+
+
 class CostReward(gym.Wrapper):
     """Reward ``-c(s_t, a_t)`` on the observation before the step (for experts and oracles)."""
 

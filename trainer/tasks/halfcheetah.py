@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
 
-from trainer.tasks.base import PPOSettings, Task, register
+from trainer.tasks.base import NoReward, PPOSettings, Task, register
 
 HORIZON = 200
 """10 s at dt = 0.05 (frame skip 5 of 0.01 s): long enough to see which way the cheetah
@@ -29,17 +29,10 @@ VX = 8
 CONTROL_WEIGHT = 0.1
 
 
-class _NoReward(gym.Wrapper):
-    """Reward 0 and an empty info: HalfCheetah's own reward and info carry the forward
-    velocity, i.e. both costs. It never terminates, so every episode is ``HORIZON`` long."""
-
-    def step(self, action):
-        obs, _, terminated, truncated, _ = self.env.step(action)
-        return obs, 0.0, terminated, truncated, {}
-
-
 def make_env() -> gym.Env:
-    return gym.wrappers.TimeLimit(_NoReward(HalfCheetahEnv()), max_episode_steps=HORIZON)
+    """HalfCheetah's own reward and info carry the forward velocity, i.e. both costs: they are
+    dropped. It never terminates, so every episode is ``HORIZON`` long."""
+    return gym.wrappers.TimeLimit(NoReward(HalfCheetahEnv()), max_episode_steps=HORIZON)
 
 
 def _velocity(obs: np.ndarray) -> np.ndarray:

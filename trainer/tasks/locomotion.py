@@ -26,7 +26,7 @@ import numpy as np
 from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
 from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 
-from trainer.tasks.base import PPOSettings, Task, register
+from trainer.tasks.base import NoReward, PPOSettings, Task, register
 
 HORIZON = 500
 """4 s at dt = 0.008 (frame skip 4 of 0.002 s): several hops or strides, at half the cost
@@ -65,22 +65,14 @@ HOPPER = _Body(vx=5, z_range=(0.7, np.inf), angle_range=(-0.2, 0.2), state_limit
 WALKER = _Body(vx=8, z_range=(0.8, 2.0), angle_range=(-1.0, 1.0), state_limit=None)
 
 
-class _NoReward(gym.Wrapper):
-    """Reward 0 and an empty info (both carry the forward velocity)."""
-
-    def step(self, action):
-        obs, _, terminated, truncated, _ = self.env.step(action)
-        return obs, 0.0, terminated, truncated, {}
-
-
 def make_hopper(*, terminate: bool = False) -> gym.Env:
     env = HopperEnv(terminate_when_unhealthy=terminate)
-    return gym.wrappers.TimeLimit(_NoReward(env), max_episode_steps=HORIZON)
+    return gym.wrappers.TimeLimit(NoReward(env), max_episode_steps=HORIZON)
 
 
 def make_walker(*, terminate: bool = False) -> gym.Env:
     env = Walker2dEnv(terminate_when_unhealthy=terminate)
-    return gym.wrappers.TimeLimit(_NoReward(env), max_episode_steps=HORIZON)
+    return gym.wrappers.TimeLimit(NoReward(env), max_episode_steps=HORIZON)
 
 
 def hopper_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -93,63 +85,34 @@ def walker_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return WALKER.cost(obs, actions)
 
 
-def make_hopper_renderer(settings):
-    from trainer.gl import configure_gl
-
-    configure_gl()  # before mujoco is first imported
-    from trainer.render.presets import hopper
-
-    return hopper(settings)
-
-
-def make_walker_renderer(settings):
-    from trainer.gl import configure_gl
-
-    configure_gl()
-    from trainer.render.presets import walker2d
-
-    return walker2d(settings)
-
-
 _EXPERT = PPOSettings(total_timesteps=1_000_000, oracle_timesteps=1_000_000)
 """The repo's PPO defaults for 1M steps: the single mode's expert is the "oracle" of
 ``c_tar = c_b``, so ``winnow demos`` trains one policy (learning curves in
 benchmarks/RESULTS.md, "Distribution learning")."""
 
-HOPPER_TASK = register(
-    Task(
-        name="hopper",
-        description="Hopper-v5, hop forward (distribution learning only: no target task).",
-        make_env=make_hopper,
-        horizon=HORIZON,
-        dt=DT,
-        basic_cost=hopper_cost,
-        target_cost=hopper_cost,
-        mode_costs=(hopper_cost,),
-        expert_env=functools.partial(make_hopper, terminate=True),
-        oracle_mode=0,
-        renderer="trainer.tasks.locomotion:make_hopper_renderer",
-        emulator_temperature=1.0,
-        expert_ppo=_EXPERT,
-        transfer=False,
-    )
-)
 
-WALKER_TASK = register(
-    Task(
-        name="walker2d",
-        description="Walker2d-v5, walk forward (distribution learning only: no target task).",
-        make_env=make_walker,
-        horizon=HORIZON,
-        dt=DT,
-        basic_cost=walker_cost,
-        target_cost=walker_cost,
-        mode_costs=(walker_cost,),
-        expert_env=functools.partial(make_walker, terminate=True),
-        oracle_mode=0,
-        renderer="trainer.tasks.locomotion:make_walker_renderer",
-        emulator_temperature=1.0,
-        expert_ppo=_EXPERT,
-        transfer=False,
+def _register(name: str, description: str, make_env, cost) -> Task:
+    """One single-mode task whose expert is its own oracle (``c_tar = c_b``)."""
+    return register(
+        Task(
+            name=name,
+            description=f"{description} (distribution learning only: no target task).",
+            make_env=make_env,
+            horizon=HORIZON,
+            dt=DT,
+            basic_cost=cost,
+            target_cost=cost,
+            mode_costs=(cost,),
+            expert_env=functools.partial(make_env, terminate=True),
+            oracle_mode=0,
+            # Importing trainer.render picks the GL backend before mujoco is imported.
+            renderer=f"trainer.render.presets:{name}",
+            emulator_temperature=1.0,  # never used: no run is made of these tasks
+            expert_ppo=_EXPERT,
+            transfer=False,
+        )
     )
-)
+
+
+HOPPER_TASK = _register("hopper", "Hopper-v5, hop forward", make_hopper, hopper_cost)
+WALKER_TASK = _register("walker2d", "Walker2d-v5, walk forward", make_walker, walker_cost)
