@@ -21,6 +21,9 @@ from trainer.render.scene import MujocoRenderer
 REACHER_CAMERA = CameraSettings(distance=0.9, elevation=-90.0, azimuth=90.0, lookat=(0, 0, 0))
 """Top-down over Reacher's arena (walls at +-0.32 m)."""
 
+ANT_CAMERA = CameraSettings(distance=6.0, elevation=-50.0, azimuth=90.0)
+"""Oblique, following the ant's torso, looking along ``+y``."""
+
 MOUNTAIN_CAR_X_RANGE = (-1.2, 0.6)
 """gymnasium's MountainCar position bounds."""
 
@@ -55,6 +58,20 @@ def hopper(settings: RenderSettings) -> MujocoRenderer:
 def walker2d(settings: RenderSettings) -> MujocoRenderer:
     """Walker2d-v5, side view following the torso."""
     return _following_torso("walker2d_v5.xml", settings)
+
+
+def ant(settings: RenderSettings) -> MujocoRenderer:
+    """Ant-v5, oblique view from behind and above, following the torso.
+
+    Seen from the side, running towards or away from the camera hardly shows; from 50 degrees
+    above, with the floor's checker sliding under the ant, every planar heading does. The
+    camera looks along ``+y`` (azimuth 90), the target direction, so the target gait runs
+    up the frame and the others left, right and down.
+    """
+    model = mujoco.MjModel.from_xml_path(str(gymnasium_asset("ant.xml")))
+    return MujocoRenderer(
+        model, dataclasses.replace(settings, camera=ANT_CAMERA), track_body="torso"
+    )
 
 
 def reacher(settings: RenderSettings) -> MujocoRenderer:

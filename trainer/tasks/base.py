@@ -177,4 +177,4 @@ def require_transfer(task: Task) -> Task:
 
 def _load_builtin() -> None:
     # Imported lazily so that importing the registry costs nothing and makes no env.
-    from trainer.tasks import halfcheetah, locomotion, mountaincar, reacher  # noqa: F401
+    from trainer.tasks import ant, halfcheetah, locomotion, mountaincar, reacher  # noqa: F401

@@ -1,0 +1,131 @@
+"""Ant that moves fast in any planar direction, transferred to moving along ``+y``.
+
+Basic task: move fast, whichever way, ``c_b = -|v_xy| - healthy + 0.1 |a|^2``. Its modes are
+the four axis directions ``u_k`` (``+x, +y, -x, -y``), mode cost ``-v . u_k - healthy +
+0.1 |a|^2``. Target task: move along ``+y``, ``c_tar = -v_y - healthy + 0.1 |a|^2``, the cost
+of the ``+y`` mode, whose expert is therefore the oracle. The emulator's hidden cost is
+``c_h = c_tar - c_b = |v_xy| - v_y >= 0``: zero when moving straight along ``+y``, ``2 |v|``
+when moving along ``-y``.
+
+The environment is gymnasium's Ant-v5 without the contact forces in the observation
+(``include_cfrc_ext_in_observation=False``), so the observation is ``qpos[2:]`` (27 - 14 = 13
+entries: torso height, orientation quaternion, 8 joint angles) then ``qvel`` (14), and
+``obs[13], obs[14]`` are the torso's world-frame ``v_x, v_y`` (``qvel[0:2]``). Its reward and
+info (which hold the velocity) are dropped. ``make_env`` never ends an episode early, so a
+flipped ant just lies there for the rest of the ``HORIZON``; the experts alone train with
+gymnasium's termination when the torso leaves ``0.2 < z < 1.0`` (``Task.expert_env``), as
+Hopper's and Walker2d's do.
+
+The healthy term (gymnasium's ``healthy_reward = 1`` while ``0.2 < z < 1.0``) is in every
+cost, so it cancels from ``c_h``; without it an expert that falls early loses nothing it has
+not yet earned, and the experts are trained with a small budget (one CPU core). The control
+weight is 0.1 rather than gymnasium's 0.5: with 8 actuators at 0.5 a full-torque step costs
+4, several times what a PPO ant of this budget earns in speed (about 1 m/s), and the cheapest
+policy would be to stand still.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.mujoco.ant_v5 import AntEnv
+
+from trainer.tasks.base import NoReward, PPOSettings, Task, register
+
+HORIZON = 300
+"""15 s at dt = 0.05 (frame skip 5 of 0.01 s): a gait needs a second or two to pick a
+heading, and a clip of 15 s still shows at a glance which way the ant went; 300 steps keep a
+rollout at a third of gymnasium's 1000-step limit, which matters on one core."""
+DT = 0.05
+Z = 0
+"""Index of the torso height ``qpos[2]``."""
+VX, VY = 13, 14
+"""Indices of the torso's world-frame velocity ``qvel[0], qvel[1]`` (after ``qpos[2:]``)."""
+CONTROL_WEIGHT = 0.1
+HEALTHY_REWARD = 1.0
+HEALTHY_Z = (0.2, 1.0)
+"""gymnasium Ant-v5's ``healthy_z_range``."""
+DIRECTIONS = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+"""``u_k`` of the four modes: ``+x, +y, -x, -y`` (mode ``k`` at angle ``k pi / 2``)."""
+TARGET_MODE = 1
+"""The ``+y`` mode: its cost is ``c_tar``."""
+
+
+def make_env(*, terminate: bool = False) -> gym.Env:
+    """Ant-v5 with reward 0, empty info and a fixed horizon (``terminate`` for the experts)."""
+    env = AntEnv(include_cfrc_ext_in_observation=False, terminate_when_unhealthy=terminate)
+    return gym.wrappers.TimeLimit(NoReward(env), max_episode_steps=HORIZON)
+
+
+def _velocity(obs: np.ndarray) -> np.ndarray:
+    """``(N, 2)`` planar torso velocity."""
+    return obs[:, [VX, VY]].astype(np.float64)
+
+
+def _healthy(obs: np.ndarray) -> np.ndarray:
+    z = obs[:, Z]
+    return ((HEALTHY_Z[0] < z) & (z < HEALTHY_Z[1])).astype(np.float64)
+
+
+def _rest(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The part every cost shares: ``-healthy + 0.1 |a|^2`` (cancels from ``c_h``)."""
+    return -HEALTHY_REWARD * _healthy(obs) + CONTROL_WEIGHT * np.square(actions).sum(axis=1)
+
+
+def basic_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_b = -|v_xy| - healthy + 0.1 |a|^2``: fast in any planar direction."""
+    return -np.linalg.norm(_velocity(obs), axis=1) + _rest(obs, actions)
+
+
+def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_tar = -v_y - healthy + 0.1 |a|^2``: fast along ``+y`` (``c_h = |v_xy| - v_y``)."""
+    return -_velocity(obs)[:, 1] + _rest(obs, actions)
+
+
+def _mode_cost(k: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``-v . u_k - healthy + 0.1 |a|^2``."""
+    return -_velocity(obs) @ DIRECTIONS[k] + _rest(obs, actions)
+
+
+MODE_COSTS = tuple(functools.partial(_mode_cost, k) for k in range(len(DIRECTIONS)))
+
+
+def drift_direction(obs: np.ndarray) -> int:
+    """Mode of a demonstration from its first observation: the axis direction nearest to the
+    way the torso already drifts at reset (``v_x, v_y ~ N(0, 0.1)`` independently, so each of
+    the four 90-degree sectors around ``+x, +y, -x, -y`` holds a quarter of the starts).
+
+    As for HalfCheetah, "keep going roughly the way you are moving" makes the basic expert a
+    function of the state that a Gaussian policy can imitate, not a coin flip per trajectory.
+    """
+    angle = np.arctan2(obs[VY], obs[VX])
+    return int(np.round(angle / (np.pi / 2))) % len(DIRECTIONS)
+
+
+TASK = register(
+    Task(
+        name="ant-direction",
+        description="Ant. Basic: move fast in any planar direction. Target: move along +y.",
+        make_env=make_env,
+        horizon=HORIZON,
+        dt=DT,
+        basic_cost=basic_cost,
+        target_cost=target_cost,
+        mode_costs=MODE_COSTS,
+        demo_mode=drift_direction,
+        oracle_mode=TARGET_MODE,
+        expert_env=functools.partial(make_env, terminate=True),
+        # Importing trainer.render picks the GL backend before mujoco is imported.
+        renderer="trainer.render.presets:ant",
+        # Placeholder until the shipped demos' spread of C_h is measured (see RESULTS.md,
+        # "Ant task"): C_h = |v| - v_y over 300 steps is about 2 |v| 300 for a -y runner.
+        emulator_temperature=50.0,
+        # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
+        # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
+        # evaluations while the other core was busy). The +y expert is the oracle, so it
+        # gets twice a mode expert's budget. See benchmarks/RESULTS.md, "Ant task".
+        expert_ppo=PPOSettings(total_timesteps=800_000, oracle_timesteps=1_600_000),
+    )
+)
