@@ -23,7 +23,7 @@ def main() -> None:
     args = parser.parse_args()
     runs = []
     for item in args.runs:
-        label, sep, folder = item.partition("=")
+        label, sep, folder = item.rpartition("=")
         path = Path(folder) / f"{args.task}.json"
         if not sep or not path.exists():
             parser.error(f"{item!r}: expected LABEL=DIR with {path.name} in DIR")

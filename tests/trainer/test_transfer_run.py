@@ -292,6 +292,8 @@ def test_new_runs_start_with_the_tasks_learner_settings():
     reacher = TransferConfig.for_task("reacher-two-targets", budget="smoke")
     assert reacher.policy.bc_epochs_per_episode == 0
     assert reacher.policy.value_warmup_rounds == 5
+    assert reacher.policy.learning_rate == 1e-4
+    assert reacher.irl.selected_episodes == 3
     mountaincar = TransferConfig.for_task(TASK, budget="smoke")
     assert mountaincar.policy.bc_epochs_per_episode == 100
     with pytest.raises(KeyError):

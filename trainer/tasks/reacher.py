@@ -125,10 +125,17 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=(_mode_a, _mode_b),
         demo_mode=_nearer_target,
-        # Measured (benchmarks/RESULTS.md): here the per-episode BC on 25 noisy trajectories
-        # made every batch worse; without it, and with a value-function warm-up, the policy
-        # does move towards the midpoint, if not stably.
-        learner_overrides=("policy.bc_epochs_per_episode=0", "policy.value_warmup_rounds=5"),
+        # Measured (benchmarks/RESULTS.md, 3 seeds each): here the per-episode BC on 25 noisy
+        # trajectories made every batch worse; without it, and with a value-function warm-up,
+        # the policy moves towards the midpoint, if not stably (score -0.13 +- 0.60 at
+        # episode 10). A slower policy (PPO learning rate 1e-4) imitating the pooled selected
+        # sets of the last 3 episodes keeps climbing instead (0.43 +- 0.16 at episode 10).
+        learner_overrides=(
+            "policy.bc_epochs_per_episode=0",
+            "policy.value_warmup_rounds=5",
+            "policy.learning_rate=0.0001",
+            "irl.selected_episodes=3",
+        ),
         renderer="trainer.tasks.reacher:make_renderer",
         emulator_temperature=2.0,
         expert_ppo=PPOSettings(total_timesteps=300_000, oracle_timesteps=600_000),
