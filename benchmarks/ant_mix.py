@@ -21,7 +21,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trainer.experts import DEMO_NOISE_STD, load_demos, load_experts, noisy, shipped_dir  # noqa: E402
+from trainer.experts import (  # noqa: E402
+    DEMO_NOISE_STD,
+    basic_expert,
+    load_demos,
+    load_experts,
+    noisy,
+    shipped_dir,
+)
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
 from trainer.tasks import get_task  # noqa: E402
 from trainer.tasks.ant import DIRECTIONS, HEALTHY_Z, VX, VY, Z  # noqa: E402
@@ -39,9 +46,10 @@ def _motion(traj) -> tuple[np.ndarray, float, float]:
 def experts_table(task, rng: np.random.Generator) -> None:
     print(f"Mode experts, {EPISODES} rollouts each from the task's reset distribution:")
     print(
-        "| expert | noise | mean v (m/s) | heading (deg) | v . u_k (m/s) | upright | C_b | C_tar |"
+        "| expert | noise | mean v (m/s) | heading (deg) | v . u_k (m/s) | upright | C_b | C_tar "
+        "| C_h mean (min-max) |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for k, model in enumerate(load_experts(task)):
         mean = sb3_actor(model.policy, deterministic=True)
         for noise, act in ((0.0, mean), (DEMO_NOISE_STD, noisy(mean, DEMO_NOISE_STD, rng))):
@@ -51,11 +59,13 @@ def experts_table(task, rng: np.random.Generator) -> None:
             along = vs @ DIRECTIONS[k]
             upright = np.mean([HEALTHY_Z[0] < t.obs[-1, Z] < HEALTHY_Z[1] for t in trajs])
             heading = np.degrees(np.arctan2(v[1], v[0]))
+            hidden = [t.target_cost - t.basic_cost for t in trajs]
             print(
                 f"| {NAMES[k]} (mode {k}) | {noise} | ({v[0]:+.2f}, {v[1]:+.2f}) | {heading:+.0f} "
                 f"| {along.mean():+.2f} +- {along.std():.2f} | {upright:.2f} "
                 f"| {np.mean([t.basic_cost for t in trajs]):.1f} "
-                f"| {np.mean([t.target_cost for t in trajs]):.1f} |"
+                f"| {np.mean([t.target_cost for t in trajs]):.1f} "
+                f"| {np.mean(hidden):.0f} ({min(hidden):.0f}-{max(hidden):.0f}) |"
             )
 
 
@@ -95,6 +105,45 @@ def demos_table(task) -> None:
     )
 
 
+def curves_table(task) -> None:
+    """Best evaluated cost of each PPO run by a quarter, half, ... of its steps."""
+    report = json.loads((shipped_dir(task) / "experts.json").read_text())
+    runs = [(f"{NAMES[k]} expert", c) for k, c in enumerate(report["mode_curves"])]
+    runs[task.oracle_mode] = ("+y expert = oracle", report["oracle_curve"])
+    print("\nBest evaluated cost (deterministic) by a fraction of each run's steps:")
+    print("| run | steps | 25 % | 50 % | 75 % | 100 % |")
+    print("|---|---|---|---|---|---|")
+    for name, curve in runs:
+        steps = curve[-1]["steps"]
+        best = [
+            min(p["cost"] for p in curve if p["steps"] <= f * steps) for f in (0.25, 0.5, 0.75, 1)
+        ]
+        print(f"| {name} | {steps} | " + " | ".join(f"{b:.0f}" for b in best) + " |")
+
+
+def acceptance_table(task, rng: np.random.Generator, batch: int = 50) -> None:
+    """The emulator's mean acceptance ``exp(-(C_h - min_batch C_h) / T)`` on two batches of
+    noisy rollouts: the oracle's own (a finished transfer), and the basic expert's (episode 1,
+    per direction)."""
+    experts = load_experts(task)
+    oracle = noisy(
+        sb3_actor(experts[task.oracle_mode].policy, deterministic=True), DEMO_NOISE_STD, rng
+    )
+    target = np.array([t.target_cost - t.basic_cost for t in rollout(task, oracle, batch, rng)])
+    acts = basic_expert(task, experts, batch, noise_std=DEMO_NOISE_STD, rng=rng)
+    basic = rollout(task, acts, batch, rng)
+    hidden = np.array([t.target_cost - t.basic_cost for t in basic])
+    modes = np.array([task.demo_mode(t.obs[0]) for t in basic])
+    print(f"\nEmulator acceptance, batches of {batch} noisy rollouts:")
+    print("| T | oracle batch | basic batch: " + " | ".join(NAMES) + " |")
+    print("|---|---|" + "---|" * len(NAMES))
+    for temp in (50.0, 100.0, 200.0):
+        p_target = np.exp(-(target - target.min()) / temp).mean()
+        p = np.exp(-(hidden - hidden.min()) / temp)
+        per_mode = " | ".join(f"{p[modes == k].mean():.2f}" for k in range(len(NAMES)))
+        print(f"| {temp:.0f} | {p_target:.2f} | {per_mode} |")
+
+
 def main() -> None:
     import torch
 
@@ -102,6 +151,8 @@ def main() -> None:
     task = get_task("ant-direction")
     experts_table(task, np.random.default_rng(0))
     demos_table(task)
+    curves_table(task)
+    acceptance_table(task, np.random.default_rng(1))
 
 
 if __name__ == "__main__":

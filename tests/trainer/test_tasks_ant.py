@@ -132,6 +132,19 @@ def test_shipped_demos_hold_all_four_directions(task, shipped):
     modes = np.array(report["demo_modes"])
     assert np.bincount(modes, minlength=4).tolist() == [len(demos) // 4] * 4
     assert modes.tolist() == [task.demo_mode(d.obs[0]) for d in demos]
+    # Most move the way their mode says (17 of the 20 shipped ones within 45 degrees: the
+    # demos' action noise slows some down and turns a few), and every direction is there.
+    v = np.array([d.obs[:-1][:, [VX, VY]].mean(axis=0) for d in demos])
+    along = np.einsum("ij,ij->i", v, DIRECTIONS[modes])
+    aligned = along > np.linalg.norm(v, axis=1) * np.cos(np.pi / 4)
+    assert aligned.sum() >= 0.75 * len(demos)
+    for k in range(4):
+        assert (aligned & (modes == k)).sum() >= 3 and along[modes == k].mean() > 0.3
+    # The basic expert (a quarter of it runs along +y) is far from the oracle on c_tar, next
+    # to the standard errors of the two means (100 evaluation rollouts each).
+    gap = report["basic_target_cost"] - report["oracle_target_cost"]
+    stderr = np.hypot(report["basic_target_cost_std"], report["oracle_target_cost_std"]) / 10
+    assert gap > 5 * stderr
 
 
 def test_renderer_draws_a_demonstration(task, shipped):

@@ -119,9 +119,13 @@ TASK = register(
         expert_env=functools.partial(make_env, terminate=True),
         # Importing trainer.render picks the GL backend before mujoco is imported.
         renderer="trainer.render.presets:ant",
-        # Placeholder until the shipped demos' spread of C_h is measured (see RESULTS.md,
-        # "Ant task"): C_h = |v| - v_y over 300 steps is about 2 |v| 300 for a -y runner.
-        emulator_temperature=50.0,
+        # C_h = sum |v_xy| - v_y also charges the gait's sideways wobble: the oracle's noisy
+        # rollouts have C_h 58-225, the other directions' 160-600 (benchmarks/ant_mix.py).
+        # At T = 100 a batch of the noisy basic expert accepts its +y rollouts with p 0.52 on
+        # average, the others with 0.01-0.16; a batch of the noisy oracle is accepted with
+        # p 0.56, so the half-rejected cap binds and the epsilon stop cannot trigger even
+        # for an oracle-like policy (T = 200: 0.73, but the -x rollouts get 0.37).
+        emulator_temperature=100.0,
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
         # evaluations while the other core was busy). The +y expert is the oracle, so it
