@@ -9,14 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from trainer.config import TransferConfig
-from trainer.emulator import Emulator, EmulatorSettings
+from tests.trainer.smoke import smoke_transfer
 from trainer.experts import load_demos, shipped_dir
-from trainer.labelers import EmulatorLabeler
-from trainer.run import resume_or_create
 from trainer.tasks import all_tasks, get_task
 from trainer.tasks.ant import DIRECTIONS, VX, VY, Z
-from trainer.worker import TransferWorker
 
 NAME = "ant-direction"
 OBS_DIM, ACT_DIM = 27, 8
@@ -163,18 +159,9 @@ def test_renderer_draws_a_demonstration(task, shipped):
     assert frames[0].std() > 0  # a scene, not a blank image
 
 
-def test_smoke_transfer_run(factory, data_dir, task):
+def test_smoke_transfer_run(factory, data_dir):
     """Two episodes of Algorithm 1 from the shipped demos, every candidate judged and stored."""
-    config = TransferConfig.for_task(
-        NAME,
-        budget="smoke",
-        render=False,
-        emulator=EmulatorSettings(temperature=task.emulator_temperature),
-    )
-    run = resume_or_create(factory, config, data_dir)
-    emulator = Emulator(config.emulator, np.random.default_rng(0))
-    worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
-    stats = worker.run_all()
+    config, stats = smoke_transfer(factory, data_dir, NAME)
     assert [s.episode for s in stats] == [1, 2]
     for s in stats:
         assert s.accepted + s.rejected == s.candidates == config.budget_settings.candidates

@@ -8,14 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from trainer.config import TransferConfig
-from trainer.emulator import Emulator, EmulatorSettings
+from tests.trainer.smoke import smoke_transfer
 from trainer.experts import load_demos, shipped_dir
-from trainer.labelers import EmulatorLabeler
-from trainer.run import resume_or_create
 from trainer.tasks import all_tasks, get_task
 from trainer.tasks.halfcheetah import VX
-from trainer.worker import TransferWorker
 
 NAME = "halfcheetah-backward"
 
@@ -88,15 +84,6 @@ def test_shipped_demos_run_both_ways(task):
     assert gap > 5 * stderr
 
 
-def test_smoke_transfer_run(factory, data_dir, task):
-    config = TransferConfig.for_task(
-        NAME,
-        budget="smoke",
-        render=False,
-        emulator=EmulatorSettings(temperature=task.emulator_temperature),
-    )
-    run = resume_or_create(factory, config, data_dir)
-    emulator = Emulator(config.emulator, np.random.default_rng(0))
-    worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
-    stats = worker.run_all()
+def test_smoke_transfer_run(factory, data_dir):
+    _, stats = smoke_transfer(factory, data_dir, NAME)
     assert [s.episode for s in stats] == [1, 2]

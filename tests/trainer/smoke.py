@@ -1,0 +1,26 @@
+"""A two-episode emulator run of a shipped task, shared by the per-task tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trainer.config import TransferConfig
+from trainer.emulator import Emulator, EmulatorSettings
+from trainer.labelers import EmulatorLabeler
+from trainer.run import resume_or_create
+from trainer.tasks import get_task
+from trainer.worker import EpisodeStats, TransferWorker
+
+
+def smoke_transfer(factory, data_dir, name: str) -> tuple[TransferConfig, list[EpisodeStats]]:
+    """Episodes 1 and 2 of ``name`` with the smoke budget, judged by the perfect emulator."""
+    config = TransferConfig.for_task(
+        name,
+        budget="smoke",
+        render=False,
+        emulator=EmulatorSettings(temperature=get_task(name).emulator_temperature),
+    )
+    run = resume_or_create(factory, config, data_dir)
+    emulator = Emulator(config.emulator, np.random.default_rng(0))
+    worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
+    return config, worker.run_all()
