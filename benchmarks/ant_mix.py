@@ -26,6 +26,7 @@ from trainer.experts import (  # noqa: E402
     basic_expert,
     load_demos,
     load_experts,
+    load_oracle,
     noisy,
     shipped_dir,
 )
@@ -109,7 +110,7 @@ def curves_table(task) -> None:
     """Best evaluated cost of each PPO run by a quarter, half, ... of its steps."""
     report = json.loads((shipped_dir(task) / "experts.json").read_text())
     runs = [(f"{NAMES[k]} expert", c) for k, c in enumerate(report["mode_curves"])]
-    runs[task.oracle_mode] = ("+y expert = oracle", report["oracle_curve"])
+    runs.append(("oracle (PPO on c_tar)", report["oracle_curve"]))
     print("\nBest evaluated cost (deterministic) by a fraction of each run's steps:")
     print("| run | steps | 25 % | 50 % | 75 % | 100 % |")
     print("|---|---|---|---|---|---|")
@@ -126,9 +127,7 @@ def acceptance_table(task, rng: np.random.Generator, batch: int = 50) -> None:
     noisy rollouts: the oracle's own (a finished transfer), and the basic expert's (episode 1,
     per direction)."""
     experts = load_experts(task)
-    oracle = noisy(
-        sb3_actor(experts[task.oracle_mode].policy, deterministic=True), DEMO_NOISE_STD, rng
-    )
+    oracle = noisy(sb3_actor(load_oracle(task).policy, deterministic=True), DEMO_NOISE_STD, rng)
     target = np.array([t.target_cost - t.basic_cost for t in rollout(task, oracle, batch, rng)])
     acts = basic_expert(task, experts, batch, noise_std=DEMO_NOISE_STD, rng=rng)
     basic = rollout(task, acts, batch, rng)

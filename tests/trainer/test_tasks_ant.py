@@ -32,33 +32,35 @@ def task():
 def test_registered(task):
     assert NAME in [t.name for t in all_tasks(transfer_only=True)]
     assert task.horizon * task.dt == pytest.approx(15.0)
-    assert len(task.mode_costs) == 4 and task.oracle_mode == 1
+    assert len(task.mode_costs) == 4 and task.oracle_mode is None
 
 
 def test_costs_in_closed_form(task):
     ctrl, healthy = 0.1 * ACT_DIM * 0.25, 1.0
     diagonal = _arrays(3.0, 4.0)
     np.testing.assert_allclose(task.basic_cost(*diagonal), -5.0 - healthy + ctrl, rtol=1e-6)
-    np.testing.assert_allclose(task.target_cost(*diagonal), -4.0 - healthy + ctrl, rtol=1e-6)
+    np.testing.assert_allclose(task.target_cost(*diagonal), -9.0 - healthy + ctrl, rtol=1e-6)
     # A flipped ant (torso below 0.2 m) loses the healthy term in every cost alike.
     flipped = _arrays(3.0, 4.0, z=0.1)
     np.testing.assert_allclose(task.basic_cost(*flipped), -5.0 + ctrl, rtol=1e-6)
-    # c_h = |v_xy| - v_y: never negative, zero only straight along +y, 2|v| along -y.
+    # c_h = -v_y: the further along +y the better; standing still is judged as running
+    # sideways (the first version's c_h = |v_xy| - v_y rated it as good as running +y).
     rng = np.random.default_rng(0)
     for vx, vy in rng.normal(0, 2, (20, 2)):
-        h = task.hidden_cost(*_arrays(vx, vy, 0.7))
-        np.testing.assert_allclose(h, np.hypot(vx, vy) - vy, atol=1e-5)
-        assert (h >= -1e-6).all()
-    np.testing.assert_allclose(task.hidden_cost(*_arrays(0.0, 2.5)), 0.0, atol=1e-6)
-    np.testing.assert_allclose(task.hidden_cost(*_arrays(0.0, -2.5)), 5.0, atol=1e-6)
-    # Each mode's cost prefers its own direction, and the +y mode's cost is c_tar.
+        np.testing.assert_allclose(task.hidden_cost(*_arrays(vx, vy, 0.7)), -vy, atol=1e-5)
+    still, sideways = task.hidden_cost(*_arrays(0.0, 0.0)), task.hidden_cost(*_arrays(2.5, 0.0))
+    forward = task.hidden_cost(*_arrays(0.0, 2.5))
+    assert (forward < still).all() and (forward < sideways).all()
+    np.testing.assert_allclose(still, sideways, atol=1e-6)
+    # Each mode's cost prefers its own direction; c_tar prefers the +y mode's.
     for k, cost in enumerate(task.mode_costs):
         own = cost(*_arrays(*(2 * DIRECTIONS[k])))
         for j in range(4):
             if j != k:
                 assert (own < cost(*_arrays(*(2 * DIRECTIONS[j])))).all()
         np.testing.assert_allclose(own, task.basic_cost(*_arrays(*(2 * DIRECTIONS[k]))))
-    np.testing.assert_allclose(task.mode_costs[1](*diagonal), task.target_cost(*diagonal))
+    by_direction = [task.target_cost(*_arrays(*(2 * u))) for u in DIRECTIONS]
+    assert all((by_direction[1] < c).all() for k, c in enumerate(by_direction) if k != 1)
 
 
 def test_observation_holds_the_world_frame_planar_velocity(task):

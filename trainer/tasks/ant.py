@@ -1,11 +1,17 @@
-"""Ant that moves fast in any planar direction, transferred to moving along ``+y``.
+"""Ant that moves fast in any planar direction, transferred to moving fast along ``+y``.
 
 Basic task: move fast, whichever way, ``c_b = -|v_xy| - healthy + 0.1 |a|^2``. Its modes are
 the four axis directions ``u_k`` (``+x, +y, -x, -y``), mode cost ``-v . u_k - healthy +
-0.1 |a|^2``. Target task: move along ``+y``, ``c_tar = -v_y - healthy + 0.1 |a|^2``, the cost
-of the ``+y`` mode, whose expert is therefore the oracle. The emulator's hidden cost is
-``c_h = c_tar - c_b = |v_xy| - v_y >= 0``: zero when moving straight along ``+y``, ``2 |v|``
-when moving along ``-y``.
+0.1 |a|^2``. Target task: the basic task, and along ``+y``: ``c_tar = c_b - v_y``, so the
+emulator's hidden cost is ``c_h = c_tar - c_b = -v_y``: the further along ``+y``, the better.
+
+The first version had ``c_tar = -v_y - healthy + 0.1 |a|^2`` (the ``+y`` mode's cost), whose
+``c_h = |v_xy| - v_y`` is zero for an ant that stands still just as for one running along
+``+y``: in both seeds of its transfer run the emulator's selection drifted towards standing
+still, every episode slower than the last, until the rejections fell below epsilon at
+episodes 4 and 6 (benchmarks/RESULTS.md, "Ant task"). Now standing still is judged as an
+ant running sideways (``c_h = 0``), and one running along ``+y`` at 1 m/s has ``C_h = -300``.
+The oracle is PPO on this ``c_tar`` (the fastest ``+y`` runner), trained on its own.
 
 The environment is gymnasium's Ant-v5 without the contact forces in the observation
 (``include_cfrc_ext_in_observation=False``), so the observation is ``qpos[2:]`` (27 - 14 = 13
@@ -49,8 +55,6 @@ HEALTHY_Z = (0.2, 1.0)
 """gymnasium Ant-v5's ``healthy_z_range``."""
 DIRECTIONS = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
 """``u_k`` of the four modes: ``+x, +y, -x, -y`` (mode ``k`` at angle ``k pi / 2``)."""
-TARGET_MODE = 1
-"""The ``+y`` mode: its cost is ``c_tar``."""
 
 
 def make_env(*, terminate: bool = False) -> gym.Env:
@@ -80,8 +84,8 @@ def basic_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``c_tar = -v_y - healthy + 0.1 |a|^2``: fast along ``+y`` (``c_h = |v_xy| - v_y``)."""
-    return -_velocity(obs)[:, 1] + _rest(obs, actions)
+    """``c_tar = c_b - v_y``: fast, and along ``+y`` (``c_h = -v_y``)."""
+    return basic_cost(obs, actions) - _velocity(obs)[:, 1]
 
 
 def _mode_cost(k: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -107,7 +111,7 @@ def drift_direction(obs: np.ndarray) -> int:
 TASK = register(
     Task(
         name="ant-direction",
-        description="Ant. Basic: move fast in any planar direction. Target: move along +y.",
+        description="Ant. Basic: move fast in any planar direction. Target: move fast along +y.",
         make_env=make_env,
         horizon=HORIZON,
         dt=DT,
@@ -115,21 +119,20 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=MODE_COSTS,
         demo_mode=drift_direction,
-        oracle_mode=TARGET_MODE,
         expert_env=functools.partial(make_env, terminate=True),
         # Importing trainer.render picks the GL backend before mujoco is imported.
         renderer="trainer.render.presets:ant",
-        # C_h = sum |v_xy| - v_y also charges the gait's sideways wobble: the oracle's noisy
-        # rollouts have C_h 58-225, the other directions' 160-600 (benchmarks/ant_mix.py).
-        # At T = 100 a batch of the noisy basic expert accepts its +y rollouts with p 0.52 on
-        # average, the others with 0.01-0.16; a batch of the noisy oracle is accepted with
-        # p 0.56, so the half-rejected cap binds and the epsilon stop cannot trigger even
-        # for an oracle-like policy (T = 200: 0.73, but the -x rollouts get 0.37).
+        # C_h = -sum v_y (benchmarks/ant_mix.py, batches of 50 noisy rollouts): at T = 100
+        # the basic expert's +y rollouts are accepted with p 0.19 on average, the other
+        # directions' with 0.00-0.01, so episode 1 keeps the +y runners; a batch of the
+        # noisy oracle is accepted with p 0.19 too (its speed varies), so the half-rejected
+        # cap binds and the epsilon stop does not trigger (T = 200: 0.35, and 0.04-0.11 for
+        # the other directions).
         emulator_temperature=100.0,
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
-        # evaluations while the other core was busy). The +y expert is the oracle, so it
-        # gets twice a mode expert's budget. See benchmarks/RESULTS.md, "Ant task".
+        # evaluations while the other core was busy). The oracle gets twice a mode expert's
+        # budget (it was still improving at 1.6M). See benchmarks/RESULTS.md, "Ant task".
         expert_ppo=PPOSettings(total_timesteps=800_000, oracle_timesteps=1_600_000),
     )
 )
