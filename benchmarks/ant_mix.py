@@ -21,6 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from trainer.emulator import acceptance_probabilities, hidden_cost  # noqa: E402
 from trainer.experts import (  # noqa: E402
     DEMO_NOISE_STD,
     basic_expert,
@@ -60,7 +61,7 @@ def experts_table(task, rng: np.random.Generator) -> None:
             along = vs @ DIRECTIONS[k]
             upright = np.mean([HEALTHY_Z[0] < t.obs[-1, Z] < HEALTHY_Z[1] for t in trajs])
             heading = np.degrees(np.arctan2(v[1], v[0]))
-            hidden = [t.target_cost - t.basic_cost for t in trajs]
+            hidden = [hidden_cost(t) for t in trajs]
             print(
                 f"| {NAMES[k]} (mode {k}) | {noise} | ({v[0]:+.2f}, {v[1]:+.2f}) | {heading:+.0f} "
                 f"| {along.mean():+.2f} +- {along.std():.2f} | {upright:.2f} "
@@ -89,7 +90,7 @@ def demos_table(task) -> None:
         agree_all += agree
         speeds = [s for *_, s in motions]
         headings = ", ".join(f"{h:+.0f}" for _, h, _ in motions)
-        h = [float(d.target_cost - d.basic_cost) for d in mine]
+        h = [hidden_cost(d) for d in mine]
         print(
             f"| {NAMES[k]} | {len(mine)} "
             f"| {min(speeds, default=0):.2f}-{max(speeds, default=0):.2f} "
@@ -128,17 +129,17 @@ def acceptance_table(task, rng: np.random.Generator, batch: int = 50) -> None:
     per direction)."""
     experts = load_experts(task)
     oracle = noisy(sb3_actor(load_oracle(task).policy, deterministic=True), DEMO_NOISE_STD, rng)
-    target = np.array([t.target_cost - t.basic_cost for t in rollout(task, oracle, batch, rng)])
+    target = np.array([hidden_cost(t) for t in rollout(task, oracle, batch, rng)])
     acts = basic_expert(task, experts, batch, noise_std=DEMO_NOISE_STD, rng=rng)
     basic = rollout(task, acts, batch, rng)
-    hidden = np.array([t.target_cost - t.basic_cost for t in basic])
+    hidden = np.array([hidden_cost(t) for t in basic])
     modes = np.array([task.demo_mode(t.obs[0]) for t in basic])
     print(f"\nEmulator acceptance, batches of {batch} noisy rollouts:")
     print("| T | oracle batch | basic batch: " + " | ".join(NAMES) + " |")
     print("|---|---|" + "---|" * len(NAMES))
     for temp in (50.0, 100.0, 200.0):
-        p_target = np.exp(-(target - target.min()) / temp).mean()
-        p = np.exp(-(hidden - hidden.min()) / temp)
+        p_target = acceptance_probabilities(target, temp).mean()
+        p = acceptance_probabilities(hidden, temp)
         per_mode = " | ".join(f"{p[modes == k].mean():.2f}" for k in range(len(NAMES)))
         print(f"| {temp:.0f} | {p_target:.2f} | {per_mode} |")
 

@@ -54,7 +54,7 @@ def main() -> None:
     curves: list[tuple[str, dict[str, np.ndarray]]] = []
     for k in args.episodes:
         with factory.begin() as session:
-            episode = get_episode(session, 1, k)
+            episode = get_episode(session, worker.run_id, k)
         if episode is None or not episode.checkpoint_path:
             parser.error(f"episode {k} of {args.run} has no checkpoint")
         learner = worker._load(episode.checkpoint_path, k)
@@ -66,15 +66,20 @@ def main() -> None:
     curves.append(("basic expert", profile(rollout(task, expert, args.rollouts, rng))))
 
     print(f"run {args.run}, deterministic policies, {args.rollouts} rollouts each")
-    print("| policy | C_h (emulator) | C_b | C_tar | steps until c_h < 10% of its start |")
-    print("|---|---|---|---|---|")
+    print(
+        "| policy | C_h (emulator) | C_b | C_tar | steps until c_h < 10% of its start "
+        "| step of least c_h | mean c_h after it |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for label, c in curves:
-        start = c["hidden"][0]
-        below = np.flatnonzero(c["hidden"] < 0.1 * start) if start > 0 else np.array([])
+        hidden = c["hidden"]
+        below = np.flatnonzero(hidden < 0.1 * hidden[0]) if hidden[0] > 0 else np.array([])
         settle = str(int(below[0])) if len(below) else "never"
+        least = int(np.argmin(hidden))
+        after = f"{hidden[least + 1 :].mean():.3f}" if least + 1 < len(hidden) else "-"
         print(
-            f"| {label} | {c['hidden'].sum():.2f} | {c['basic'].sum():.2f} | "
-            f"{c['hidden'].sum() + c['basic'].sum():.2f} | {settle} |"
+            f"| {label} | {hidden.sum():.2f} | {c['basic'].sum():.2f} | "
+            f"{hidden.sum() + c['basic'].sum():.2f} | {settle} | {least} | {after} |"
         )
 
     import matplotlib

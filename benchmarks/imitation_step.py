@@ -10,8 +10,9 @@ one episode again under the given settings, samples a fresh batch and reports th
     (C_h(batch k-1) - C_h(batch k)) / (C_h(batch k-1) - C_h(selected k-1))
 
 (1: the new batch is as good as what was selected; 0: nothing kept; negative: worse), with the
-deterministic policy's true target cost before and after. Seconds per setting, not the 5
-minutes of a whole 3-seed run, so settings of the imitation step can be compared directly.
+deterministic policy's true target cost before and after. Under a minute per replay here,
+against about 5 minutes for a whole 3-seed run, so settings of the imitation step can be
+compared directly.
 
     python benchmarks/imitation_step.py \
         --run benchmarks/out/transfer-lr1e4/reacher-two-targets-seed0 \
@@ -52,29 +53,14 @@ def batch_hidden(worker: TransferWorker, index: int) -> tuple[float, float]:
 
 
 def replay(
-    run_dir: Path,
-    index: int,
-    seed: int,
-    overrides: list[str],
-    *,
-    candidates: int,
-    steps: int | None,
+    worker: TransferWorker, index: int, seed: int, *, candidates: int, steps: int | None
 ) -> dict[str, float]:
-    factory = open_store(run_dir)
-    worker = TransferWorker(factory, 1, labeler=None, data_dir=run_dir)
-    config = worker.config.with_overrides(overrides)
-    with factory.begin() as session:
-        previous = get_episode(session, 1, index - 1)
-    original = worker.config.irl
-    if (config.irl.hidden, config.irl.state_only) != (original.hidden, original.state_only):
-        raise SystemExit("irl.hidden and irl.state_only change the cost net: run a whole run")
-    worker.config = config
-    learner = worker._load(previous.checkpoint_path, index - 1)
-    # A checkpoint carries its learning rates: set the ones asked for.
-    learner.model.learning_rate = config.policy.learning_rate
-    learner.model._setup_lr_schedule()
-    for group in learner.cost_optimizer.param_groups:
-        group["lr"] = config.irl.learning_rate
+    """Episode ``index`` again, from the checkpoint after ``index - 1``, under
+    ``worker.config``."""
+    config = worker.config
+    with worker.factory.begin() as session:
+        previous = get_episode(session, worker.run_id, index - 1)
+    learner = worker._load(previous.checkpoint_path, index - 1)  # with config's rates
     before, selected = batch_hidden(worker, index - 1)
     rng = np.random.default_rng([seed, index, 7])
     import torch
@@ -123,8 +109,14 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
+    worker = TransferWorker(open_store(args.run), 1, labeler=None, data_dir=args.run)
+    config = worker.config.with_overrides(overrides)
+    original = worker.config.irl
+    if (config.irl.hidden, config.irl.state_only) != (original.hidden, original.state_only):
+        parser.error("irl.hidden and irl.state_only change the cost net: run a whole run")
+    worker.config = config
     rows = [
-        replay(args.run, k, s, overrides, candidates=args.candidates, steps=args.steps)
+        replay(worker, k, s, candidates=args.candidates, steps=args.steps)
         for k in args.episodes
         for s in args.seeds
     ]

@@ -85,7 +85,10 @@ class Learner:
         cls, directory: Path, task: Task, *, policy: PolicySettings, irl: IRLSettings, seed: int
     ) -> Learner:
         env = make_vec_env(task.make_env, n_envs=policy.n_envs, seed=seed)
-        model = PPO.load(directory / "policy.zip", env=env, device="cpu")
+        # The checkpoint carries its learning rates; the settings given here win.
+        model = PPO.load(
+            directory / "policy.zip", env=env, device="cpu", learning_rate=policy.learning_rate
+        )
         fix_std(model, policy)
         state = torch.load(directory / "irl.pt", weights_only=False)
         width = state["obs_dim"]
@@ -101,6 +104,8 @@ class Learner:
         cost.load_state_dict(state["cost"])
         optimizer = make_optimizer(cost, irl)
         optimizer.load_state_dict(state["cost_optimizer"])
+        for group in optimizer.param_groups:
+            group["lr"] = irl.learning_rate
         rms = RunningMeanStd(shape=())
         rms.mean, rms.var, rms.count = state["reward_rms"]
         return cls(model, cost, optimizer, rms)

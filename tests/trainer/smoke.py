@@ -1,4 +1,4 @@
-"""A two-episode emulator run of a shipped task, shared by the per-task tests."""
+"""Checks that the per-task tests share: a two-episode emulator run, a rendered demo."""
 
 from __future__ import annotations
 
@@ -24,3 +24,14 @@ def smoke_transfer(factory, data_dir, name: str) -> tuple[TransferConfig, list[E
     emulator = Emulator(config.emulator, np.random.default_rng(0))
     worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
     return config, worker.run_all()
+
+
+def assert_draws(task, demo) -> None:
+    """The task's clip renderer draws a scene (not a blank image) from a demo's qpos."""
+    from trainer.render import RenderSettings
+    from trainer.render.batch import resolve_factory
+
+    with resolve_factory(task.renderer)(RenderSettings(width=64, height=64)) as renderer:
+        frames = list(renderer.frames(demo.qpos[:3]))
+    assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
+    assert frames[0].std() > 0

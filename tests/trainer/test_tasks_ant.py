@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.trainer.smoke import smoke_transfer
+from tests.trainer.smoke import assert_draws, smoke_transfer
 from trainer.experts import load_demos, shipped_dir
 from trainer.tasks import all_tasks, get_task
 from trainer.tasks.ant import DIRECTIONS, VX, VY, Z
@@ -151,14 +151,7 @@ def test_shipped_demos_hold_all_four_directions(task, shipped):
 
 
 def test_renderer_draws_a_demonstration(task, shipped):
-    from trainer.render import RenderSettings
-    from trainer.render.batch import resolve_factory
-
-    demo = shipped[0][0]
-    with resolve_factory(task.renderer)(RenderSettings(width=64, height=64)) as renderer:
-        frames = list(renderer.frames(demo.qpos[:3]))
-    assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
-    assert frames[0].std() > 0  # a scene, not a blank image
+    assert_draws(task, shipped[0][0])
 
 
 def test_smoke_transfer_run(factory, data_dir):

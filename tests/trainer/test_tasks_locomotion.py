@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from tests.trainer.smoke import assert_draws
 from trainer.experts import load_demos, shipped_dir
 from trainer.tasks import all_tasks, get_task, require_transfer
 
@@ -94,12 +95,5 @@ def test_shipped_demos_walk_forward(name):
 
 @pytest.mark.parametrize("name", sorted(ENVS))
 def test_renderer_draws_a_demonstration(name):
-    from trainer.render import RenderSettings
-    from trainer.render.batch import resolve_factory
-
     task = get_task(name)
-    demo = load_demos(shipped_dir(task) / "demos.npz")[0]
-    with resolve_factory(task.renderer)(RenderSettings(width=64, height=64)) as renderer:
-        frames = list(renderer.frames(demo.qpos[:3]))
-    assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
-    assert frames[0].std() > 0  # a scene, not a blank image
+    assert_draws(task, load_demos(shipped_dir(task) / "demos.npz")[0])

@@ -306,3 +306,30 @@ def test_candidates_override_the_budget():
     assert _config(candidates=20).budget_settings.first_episode_steps == 4096
     with pytest.raises(ValueError, match="at least 2"):
         _config(candidates=1)
+
+
+def test_a_loaded_learner_takes_the_learning_rates_it_is_given(tmp_path):
+    import dataclasses
+
+    from trainer.experts import load_demos, shipped_dir
+    from trainer.irl import IRLSettings
+    from trainer.policy import PolicySettings
+    from trainer.tasks import get_task
+    from trainer.transfer import Learner
+
+    task = get_task(TASK)
+    demos = load_demos(shipped_dir(task) / "demos.npz")
+    policy, irl = PolicySettings(n_envs=2), IRLSettings()
+    learner = Learner.fresh(
+        task, demos, policy=policy, irl=irl, bc_epochs=0, seed=0, rng=np.random.default_rng(0)
+    )
+    learner.save(tmp_path / "checkpoint")
+    loaded = Learner.load(
+        tmp_path / "checkpoint",
+        task,
+        policy=dataclasses.replace(policy, learning_rate=1e-5),
+        irl=dataclasses.replace(irl, learning_rate=2e-5),
+        seed=0,
+    )
+    assert loaded.model.lr_schedule(1.0) == pytest.approx(1e-5)
+    assert [g["lr"] for g in loaded.cost_optimizer.param_groups] == [pytest.approx(2e-5)]
