@@ -53,6 +53,10 @@ class PolicySettings:
     log_std_init: float = -2.5
     """Log std of the exploration weights (gSDE) or of the actions: its noise is what
     people see in the candidates (-2.5 gives about 0.4 on the reacher's torques)."""
+    log_std_decay: float = 0.0
+    """Lowers the log std by this much in each episode after the first (with the std fixed):
+    wide candidates early tell the directions apart, narrower ones later the finer
+    differences between them (on the reacher: how fast the arm gets there)."""
     learn_std: bool = False
     """Let PPO change the std. Off by default: actions are clipped to [-1, 1], so a learned
     std grows without bound under the -log pi bonus and the candidates turn to noise."""
@@ -105,6 +109,14 @@ def new_ppo(env, settings, *, seed: int, ent_coef: float, **kwargs) -> PPO:
 def fix_std(model: PPO, settings: PolicySettings) -> None:
     """Freeze the policy's log std unless ``settings.learn_std`` (also after loading)."""
     model.policy.log_std.requires_grad_(settings.learn_std)
+
+
+def set_episode_std(model: PPO, settings: PolicySettings, episode: int) -> None:
+    """Set the log std of episode ``episode`` (from 1) by ``settings.log_std_decay``."""
+    if settings.log_std_decay and not settings.learn_std:
+        value = settings.log_std_init - settings.log_std_decay * (episode - 1)
+        with torch.no_grad():
+            model.policy.log_std.fill_(value)
 
 
 def log_prob_fn(model: PPO):

@@ -23,6 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from trainer.config import TransferConfig
 from trainer.experts import load_demos, shipped_dir
 from trainer.labelers import Labeler
+from trainer.policy import set_episode_std
 from trainer.store import (
     CandidateCreate,
     EpisodeRecord,
@@ -199,6 +200,7 @@ class TransferWorker:
 
         t0 = time.perf_counter()
         phase = f"episode {index}: training"
+        set_episode_std(learner.model, self.config.policy, index)
         train = train_policy(
             learner,
             [t for t, _ in previous],

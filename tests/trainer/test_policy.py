@@ -1,13 +1,15 @@
-"""The learned-reward PPO: value warm-up leaves the actor alone; fixed noise stays fixed."""
+"""The learned-reward PPO: value warm-up leaves the actor alone; fixed noise stays fixed
+unless it is set to decay per episode."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from trainer.experts import load_demos, shipped_dir
 from trainer.irl import IRLSettings
-from trainer.policy import PolicySettings
+from trainer.policy import PolicySettings, set_episode_std
 from trainer.tasks import get_task
 from trainer.transfer import Learner, train_policy
 
@@ -63,3 +65,30 @@ def test_actor_trains_and_noise_stays_fixed_without_warmup():
         torch.equal(a, b) for a, b in zip(actor, _params(policy.action_net), strict=True)
     )
     assert torch.equal(log_std, policy.log_std.detach())
+
+
+def test_log_std_decays_per_episode_and_training_keeps_it(factory, data_dir):
+    """``policy.log_std_decay``: each episode's candidates are drawn with a smaller std,
+    the same in a worker run as set by hand, and PPO leaves it where it was put."""
+    from trainer.config import TransferConfig
+    from trainer.emulator import Emulator, EmulatorSettings
+    from trainer.labelers import EmulatorLabeler
+    from trainer.run import resume_or_create
+    from trainer.worker import TransferWorker
+
+    decaying = PolicySettings(log_std_init=-1.0, log_std_decay=0.5)
+    learner, _ = _learner()
+    set_episode_std(learner.model, decaying, 3)
+    assert torch.allclose(learner.model.policy.log_std, torch.tensor(-2.0))
+    set_episode_std(learner.model, SMALL, 3)  # no decay: left alone
+    assert torch.allclose(learner.model.policy.log_std, torch.tensor(-2.0))
+
+    config = TransferConfig.for_task(
+        TASK.name, budget="smoke", render=False, emulator=EmulatorSettings(temperature=1.0)
+    ).with_overrides(["policy.log_std_init=-1.0", "policy.log_std_decay=0.5"])
+    run = resume_or_create(factory, config, data_dir)
+    labeler = EmulatorLabeler(Emulator(config.emulator, np.random.default_rng(0)), factory)
+    stats = TransferWorker(factory, run.id, labeler, data_dir=data_dir).run_all()
+    assert [s.train.policy_std for s in stats[:2]] == pytest.approx(
+        [np.exp(-1.0), np.exp(-1.5)], rel=1e-5
+    )
