@@ -1,6 +1,6 @@
 """Learning curves of the shipped PPO experts and oracles (from `winnow demos`).
 
-    python benchmarks/experts.py   # writes benchmarks/figures/experts-<task>.png, prints a table
+    python benchmarks/experts.py   # writes benchmarks/figures/experts-<task>.png, prints tables
 
 The oracle is PPO on c_tar from random initialization: its curve shows whether it converged
 (a weak oracle makes any transferred policy look good) and doubles as the random-init baseline.
@@ -15,7 +15,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trainer.experts import shipped_dir  # noqa: E402
+from trainer.experts import load_demos, shipped_dir  # noqa: E402
 from trainer.tasks import all_tasks  # noqa: E402
 
 
@@ -27,6 +27,7 @@ def main() -> None:
 
     out = ROOT / "benchmarks" / "figures"
     out.mkdir(parents=True, exist_ok=True)
+    mixes = []
     print("| task | demos (modes) | basic expert C_tar | oracle C_tar | oracle steps |")
     print("|---|---|---|---|---|")
     for task in all_tasks():
@@ -60,6 +61,19 @@ def main() -> None:
         print(
             f"| {task.name} | {rep['n_demos']} ({mix}) | {basic} | {oracle} | {oc[-1]['steps']} |"
         )
+        demos = load_demos(shipped_dir(task) / "demos.npz")
+        for m in modes:
+            of_mode = [d for d, dm in zip(demos, rep["demo_modes"], strict=True) if dm == m]
+            c_h = [d.target_cost - d.basic_cost for d in of_mode]
+            c_b = [d.basic_cost for d in of_mode]
+            mixes.append((task.name, m, len(of_mode), min(c_h), max(c_h), min(c_b), max(c_b)))
+    print()
+    print("Shipped demonstrations per mode (C_h = C_tar - C_b, what the emulator judges by):")
+    print()
+    print("| task | mode | demos | C_h range | C_b range |")
+    print("|---|---|---|---|---|")
+    for name, m, n, h0, h1, b0, b1 in mixes:
+        print(f"| {name} | {m} | {n} | {h0:.2f} to {h1:.2f} | {b0:.2f} to {b1:.2f} |")
 
 
 if __name__ == "__main__":

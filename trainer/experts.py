@@ -65,10 +65,11 @@ def train_ppo(
     model = new_ppo(env, cfg, seed=seed, ent_coef=cfg.ent_coef)
     curve: list[CurvePoint] = []
     rng = np.random.default_rng(seed + 10_000)
+    best: list = [np.inf, None]
     if init is not None:
         init(model)
         curve.append(CurvePoint(0, _policy_cost(task, model, cost, eval_episodes, rng)))
-    best: list = [np.inf, None]
+        best[:] = [curve[0].cost, copy.deepcopy(model.policy.state_dict())]
     offset = len(curve)
 
     class _Curve(BaseCallback):
@@ -233,10 +234,31 @@ def make_shipped(
     out = out or shipped_dir(task)
     out.mkdir(parents=True, exist_ok=True)
     old = json.loads((out / "experts.json").read_text()) if reuse_experts or reuse_oracle else None
+    experts, curves = [], []
+    for mode, cost in enumerate(task.mode_costs):
+        if mode == task.oracle_mode:
+            experts.append(None)  # the oracle, below
+            curves.append(None)
+        elif reuse_experts:
+            experts.append(PPO.load(out / f"expert_{mode}.zip", device="cpu"))
+            curves.append(old["mode_curves"][mode])
+        else:
+            steps = task.expert_ppo.mode_timesteps
+            model, curve = train_ppo(
+                task,
+                cost,
+                seed=seed + mode,
+                total_timesteps=steps[mode] if steps else None,
+                progress=progress,
+            )
+            model.save(out / f"expert_{mode}.zip")
+            experts.append(model)
+            curves.append(curve)
     if reuse_oracle:
         oracle = PPO.load(out / "oracle.zip", device="cpu")
         oracle_curve = [CurvePoint(**p) for p in old["oracle_curve"]]
     else:  # by default always trained: it depends on c_tar, which may have changed
+        start = None if task.oracle_init_mode is None else experts[task.oracle_init_mode]
         oracle, oracle_curve = train_ppo(
             task,
             task.target_cost,
@@ -244,23 +266,12 @@ def make_shipped(
             total_timesteps=task.expert_ppo.oracle_timesteps,
             eval_episodes=20,
             progress=progress,
+            init=None if start is None else _copy_policy(start),
         )
         oracle.save(out / "oracle.zip")
-    experts, curves = [], []
-    for mode, cost in enumerate(task.mode_costs):
-        if mode == task.oracle_mode:
-            model, curve = oracle, oracle_curve
-            model.save(out / f"expert_{mode}.zip")
-        elif reuse_experts:
-            model, curve = (
-                PPO.load(out / f"expert_{mode}.zip", device="cpu"),
-                old["mode_curves"][mode],
-            )
-        else:
-            model, curve = train_ppo(task, cost, seed=seed + mode, progress=progress)
-            model.save(out / f"expert_{mode}.zip")
-        experts.append(model)
-        curves.append(curve)
+    if task.oracle_mode is not None:
+        oracle.save(out / f"expert_{task.oracle_mode}.zip")
+        experts[task.oracle_mode], curves[task.oracle_mode] = oracle, oracle_curve
     noise = DEMO_NOISE_STD
     rng = np.random.default_rng(seed)
     demos = record_demos(task, experts, n_demos, rng, noise_std=noise)
@@ -288,6 +299,15 @@ def make_shipped(
     )
     (out / "experts.json").write_text(json.dumps(asdict(report), indent=1))
     return report
+
+
+def _copy_policy(source: PPO) -> Callable[[PPO], None]:
+    """``train_ppo`` init: start from ``source``'s policy and value weights."""
+
+    def init(model: PPO) -> None:
+        model.policy.load_state_dict(source.policy.state_dict())
+
+    return init
 
 
 def _mode_of(task: Task, demo: Trajectory, n_modes: int, i: int) -> int:

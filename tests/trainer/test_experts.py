@@ -1,5 +1,5 @@
-"""Shipped experts: re-recording demonstrations without training, and a mode whose expert is
-the oracle."""
+"""Shipped experts: re-recording demonstrations without training, a mode whose expert is the
+oracle, and an oracle that starts from a mode expert."""
 
 from __future__ import annotations
 
@@ -30,3 +30,21 @@ def test_reuse_oracle_records_demos_again_without_training(tmp_path):
     expert = PPO.load(out / "expert_1.zip", device="cpu").policy.state_dict()
     assert all(torch.equal(oracle[k], expert[k]) for k in oracle)
     assert report.mode_curves[1] == report.oracle_curve
+
+
+def test_oracle_starts_from_the_named_mode_expert(tmp_path):
+    """``oracle_init_mode``: the oracle starts from that expert's weights, its curve from
+    that expert's cost on c_tar, and it stays the expert unless PPO finds a better policy
+    (here: 256 steps, no evaluation after the start)."""
+    from stable_baselines3 import PPO
+
+    base = get_task("mountaincar-two-peaks")
+    ppo = dataclasses.replace(base.expert_ppo, n_envs=2, n_steps=64, oracle_timesteps=256)
+    task = dataclasses.replace(base, oracle_init_mode=1, expert_ppo=ppo)
+    out = tmp_path / "shipped"
+    shutil.copytree(shipped_dir(task), out)
+    expert = PPO.load(out / "expert_1.zip", device="cpu").policy.state_dict()
+    report = make_shipped(task, seed=3, n_demos=2, out=out, reuse_experts=True, eval_episodes=2)
+    assert [p.steps for p in report.oracle_curve] == [0]
+    oracle = PPO.load(out / "oracle.zip", device="cpu").policy.state_dict()
+    assert all(torch.equal(oracle[k], expert[k]) for k in oracle)

@@ -40,19 +40,23 @@ def test_costs_in_closed_form(task):
     ctrl = 0.1 * 6 * 0.25
     np.testing.assert_allclose(task.basic_cost(*forward), -3.0 + ctrl)
     np.testing.assert_allclose(task.basic_cost(*backward), -3.0 + ctrl)
-    np.testing.assert_allclose(task.target_cost(*backward), -3.0 + ctrl)
-    np.testing.assert_allclose(task.target_cost(*forward), 3.0 + ctrl)
-    # Running either way beats standing on c_b; only running backward beats it on c_tar.
+    np.testing.assert_allclose(task.target_cost(*backward), -6.0 + ctrl)
+    np.testing.assert_allclose(task.target_cost(*forward), ctrl)
+    # Running either way beats standing on c_b; only running backward beats it on c_tar, and
+    # faster backward is better still.
     assert (task.basic_cost(*forward) < task.basic_cost(*still)).all()
     assert (task.target_cost(*backward) < task.target_cost(*still)).all()
-    assert (task.target_cost(*forward) > task.target_cost(*still)).all()
-    # c_h = c_tar - c_b = 2 max(v_x, 0): forward running is all the emulator charges.
+    assert (task.target_cost(*forward) > task.target_cost(*backward)).all()
+    assert (task.target_cost(*_arrays(-4.0, 0.5)) < task.target_cost(*backward)).all()
+    # c_h = c_tar - c_b = v_x: the emulator ranks backward runners by speed, and puts a
+    # still cheetah behind all of them.
     for v in (-2.0, 0.0, 1.5):
-        np.testing.assert_allclose(task.hidden_cost(*_arrays(v, 0.7)), 2 * max(v, 0.0), atol=1e-6)
+        np.testing.assert_allclose(task.hidden_cost(*_arrays(v, 0.7)), v, atol=1e-6)
     forward_mode, backward_mode = task.mode_costs
     assert (forward_mode(*forward) < forward_mode(*backward)).all()
     assert (backward_mode(*backward) < backward_mode(*forward)).all()
-    np.testing.assert_allclose(backward_mode(*forward), task.target_cost(*forward))
+    np.testing.assert_allclose(backward_mode(*forward), 3.0 + ctrl)
+    assert task.oracle_mode is None  # the oracle is trained on c_tar, not a mode cost
 
 
 def test_env_hides_the_reward_and_observes_the_x_velocity(task):

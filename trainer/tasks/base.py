@@ -25,6 +25,8 @@ class PPOSettings:
 
     total_timesteps: int = 200_000
     oracle_timesteps: int = 400_000
+    mode_timesteps: tuple[int, ...] | None = None
+    """Steps per mode expert where they differ between modes (default: ``total_timesteps``)."""
     n_envs: int = 8
     n_steps: int = 256
     batch_size: int = 256
@@ -62,6 +64,9 @@ class Task:
             backward), if any. Its expert is then the oracle, trained once with the oracle's
             budget: a weaker expert of the same cost would cap what imitating its demos can
             score against the oracle.
+        oracle_init_mode: the mode whose expert the oracle starts from, if any, before it
+            trains on ``c_tar`` (halfcheetah: the backward runner; PPO on ``c_tar`` from
+            scratch found a slower gait than that expert's).
         renderer: ``"module:function"`` returning a clip renderer for this task's qpos.
         emulator_temperature: default ``T`` of the emulator, chosen from the spread of
             ``C_h`` under the basic expert (see ``winnow demos`` output).
@@ -88,6 +93,7 @@ class Task:
     demo_mode: Callable[[np.ndarray], int] | None = None
     learner_overrides: tuple[str, ...] = ()
     oracle_mode: int | None = None
+    oracle_init_mode: int | None = None
     expert_env: Callable[[], gym.Env] | None = None
     transfer: bool = True
 

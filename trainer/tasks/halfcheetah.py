@@ -1,9 +1,14 @@
 """HalfCheetah that runs fast in either direction, transferred to running backward.
 
 Basic task: run fast, forward or backward, ``c_b = -|v_x| + 0.1 |a|^2``. Target task: run
-backward, ``c_tar = v_x + 0.1 |a|^2``. The emulator's hidden cost is then
-``c_h = c_tar - c_b = v_x + |v_x| = 2 max(v_x, 0)``: it charges forward running only, so a
-backward runner and a forward one differ by twice the forward runner's distance.
+backward fast, ``c_tar = c_b + v_x = v_x - |v_x| + 0.1 |a|^2`` (``2 v_x`` plus the control
+cost when running backward, the control cost alone when running forward). The emulator's
+hidden cost is then ``c_h = c_tar - c_b = v_x``: each metre run backward lowers it, each metre
+forward raises it, so it ranks backward runners by their speed.
+
+The first version had ``c_tar = v_x + 0.1 |a|^2``, i.e. ``c_h = 2 max(v_x, 0)``, which rates a
+cheetah standing still as well as the fastest backward runner: transfer turned the cheetah
+around but never made it fast (benchmarks/RESULTS.md, "HalfCheetah task").
 
 The environment is gymnasium's HalfCheetah-v5 with its defaults
 (``exclude_current_positions_from_observation=True``), so ``obs[8]`` is the torso's x
@@ -49,8 +54,8 @@ def basic_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``c_tar = v_x + 0.1 |a|^2``: fast backward (``c_h = 2 max(v_x, 0)``)."""
-    return _velocity(obs) + _control(actions)
+    """``c_tar = c_b + v_x``: fast backward (``c_h = v_x``)."""
+    return basic_cost(obs, actions) + _velocity(obs)
 
 
 def _forward(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -93,20 +98,26 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=(_forward, _backward),
         demo_mode=_drift_direction,
-        # The backward mode's cost is c_tar: its expert is the oracle (4M steps). A 1M-step
-        # backward expert ran 4.9 m/s against the oracle's 6.0 and capped transfer by
-        # imitation at a score of 0.75 (benchmarks/RESULTS.md, HalfCheetah task).
-        oracle_mode=1,
+        # The backward expert trains 4M steps on its mode cost v_x + ctrl: a 1M-step one ran
+        # 4.9 m/s against 6.0 at 4M. (The shipped one is the first version's oracle, whose
+        # c_tar was that mode cost: seed 100.) The oracle fine-tunes it on c_tar = c_b + v_x:
+        # PPO on c_tar from scratch (4M steps) found a slower gait, best C_tar -2210 against
+        # the backward expert's -2361 (step 0 of the oracle curve in experts.json; see
+        # benchmarks/RESULTS.md, "HalfCheetah task, third version").
+        oracle_init_mode=1,
         renderer="trainer.tasks.halfcheetah:make_renderer",
-        # C_h of the shipped demos: forward 670-890, backward 0.4-3.3 (up to 35 for the
-        # noisy backward expert). T = 100 accepts such a backward runner with p >= 0.7 (about
-        # 4 % of the noisy backward expert's rollouts would be rejected, so the epsilon stop
-        # can trigger) and a forward one with p < 1e-3. C_h = 2 max(v_x, 0) says nothing
-        # about speed: running backward slowly passes as well as fast.
+        # C_h of the shipped demos (benchmarks/experts.py): forward 314 to 437, backward -904
+        # to -578 (with the demos' action noise). T = 100 accepts a forward runner with
+        # p < 1e-3 next to any backward one, and a backward one 1 m/s slower than the batch's
+        # best (C_h 200 higher) with p = 0.14: the verdicts rank speed as well as direction.
         emulator_temperature=100.0,
         # The repo's PPO defaults (no observation normalization in this code path). The
-        # oracle trains 4x as long as a mode expert: it gained 5 % from 2M to 4M steps, close
-        # to its plateau (learning curves: benchmarks/RESULTS.md, "HalfCheetah task").
-        expert_ppo=PPOSettings(total_timesteps=1_000_000, oracle_timesteps=4_000_000),
+        # backward expert gained 5 % from 2M to 4M steps, close to its plateau (learning
+        # curves: benchmarks/RESULTS.md, "HalfCheetah task"); the oracle fine-tunes it 1M.
+        expert_ppo=PPOSettings(
+            total_timesteps=1_000_000,
+            oracle_timesteps=1_000_000,
+            mode_timesteps=(1_000_000, 4_000_000),
+        ),
     )
 )
