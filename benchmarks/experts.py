@@ -2,8 +2,9 @@
 
     python benchmarks/experts.py   # writes benchmarks/figures/experts-<task>.png, prints tables
 
-The oracle is PPO on c_tar from random initialization: its curve shows whether it converged
-(a weak oracle makes any transferred policy look good) and doubles as the random-init baseline.
+The oracle is PPO on c_tar, from random initialization unless the task names a mode expert to
+start from (``Task.oracle_init_mode``): its curve shows whether it converged (a weak oracle
+makes any transferred policy look good) and, from random init, doubles as that baseline.
 """
 
 from __future__ import annotations

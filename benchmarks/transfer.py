@@ -8,8 +8,9 @@ over seeds of the transfer score
     (C_tar(basic expert) - C_tar(pi)) / (C_tar(basic expert) - C_tar(oracle)),
 
 the verdicts used and the wall time, next to the basic expert, the PPO oracle trained on
-c_tar (with its learning curve from random initialization: the random-init baseline, plotted
-against environment steps) and an untrained random policy.
+c_tar (with its learning curve against environment steps: from random initialization, the
+random-init baseline, unless the task starts its oracle from a mode expert) and an untrained
+random policy.
 
     python benchmarks/transfer.py --out benchmarks/out/transfer [--seeds 0 1 2] [--no-render]
 """
@@ -173,6 +174,7 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
         "oracle": oracle,
         "oracle_std": ref["oracle_target_cost_std"],
         "oracle_curve": ref["oracle_curve"],
+        "oracle_init_mode": task.oracle_init_mode,
         "random": random_policy_cost(task_name),
         "rows": rows,
         "steps": steps,
@@ -208,15 +210,17 @@ def plot(summary: dict, path: Path) -> None:
     ax1.set_title(summary["task"])
     ax1.legend(fontsize=7)
     curve = summary["oracle_curve"]
+    start = summary.get("oracle_init_mode")
+    start = "random init" if start is None else f"the mode {start} expert"
     ax2.plot(
         [p["steps"] for p in curve],
         [-p["cost"] for p in curve],
         color="green",
-        label="PPO on c_tar from random init",
+        label=f"the oracle: PPO on c_tar from {start}",
     )
     ax2.plot(summary["steps"], mean, "o-", color="C0", label="Winnow (verdicts only)")
     ax2.set_xlabel("environment steps")
-    ax2.set_title("against PPO from random init on the true target cost")
+    ax2.set_title(f"against PPO from {start} on the true target cost")
     ax2.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path)
