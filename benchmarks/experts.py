@@ -16,6 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from trainer.emulator import hidden_cost  # noqa: E402
 from trainer.experts import load_demos, shipped_dir  # noqa: E402
 from trainer.tasks import all_tasks  # noqa: E402
 
@@ -45,7 +46,12 @@ def main() -> None:
             )
         oc = rep["oracle_curve"]
         ax.plot(
-            [p["steps"] for p in oc], [p["cost"] for p in oc], color="green", label="oracle (c_tar)"
+            [p["steps"] for p in oc],
+            [p["cost"] for p in oc],
+            color="green",
+            label="oracle (c_tar)"
+            if task.oracle_init_mode is None
+            else f"oracle (c_tar), from the mode {task.oracle_init_mode} expert",
         )
         ax.set_xlabel("environment steps")
         ax.set_ylabel("episode cost (deterministic policy)")
@@ -65,7 +71,7 @@ def main() -> None:
         demos = load_demos(shipped_dir(task) / "demos.npz")
         for m in modes:
             of_mode = [d for d, dm in zip(demos, rep["demo_modes"], strict=True) if dm == m]
-            c_h = [d.target_cost - d.basic_cost for d in of_mode]
+            c_h = [hidden_cost(d) for d in of_mode]
             c_b = [d.basic_cost for d in of_mode]
             mixes.append((task.name, m, len(of_mode), min(c_h), max(c_h), min(c_b), max(c_b)))
     print()

@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import hidden_cost  # noqa: E402
+from trainer.policy import set_episode_std  # noqa: E402
 from trainer.run import open_store  # noqa: E402
 from trainer.store import get_episode, list_candidates, selected_candidates  # noqa: E402
 from trainer.transfer import evaluate, sample_candidates, train_policy  # noqa: E402
@@ -67,6 +68,7 @@ def replay(
 
     torch.manual_seed(seed)
     budget = config.budget_settings
+    set_episode_std(learner.model, config.policy, index)  # as the worker does
     train = train_policy(
         learner,
         [t for t, _ in worker.training_set(index)],

@@ -13,8 +13,10 @@ PNG plot in ``benchmarks/figures/``.
 * ``baselines``: the paper's comparison on the true target cost: PPO from random init and
   PPO after behaviour cloning on ``B_0`` (BC pretrain, then fine-tune), same PPO settings and
   code path as the oracle (``trainer.experts.train_ppo``), against Winnow's transfer (from the
-  ``transfer`` figure's runs) per environment step. MAML is left out: it needs a distribution
-  of training tasks to meta-learn from, and the paper's tasks come with one basic task each.
+  ``transfer`` figure's runs) per environment step. The default budget is the oracle's steps;
+  where the oracle starts from a mode expert (halfcheetah), pass ``--steps``. MAML is left
+  out: it needs a distribution of training tasks to meta-learn from, and the paper's tasks
+  come with one basic task each.
 * ``sloppy``: transfer with the B-Pref teachers (mistake 0.1, skip 0.1, a noisier
   temperature, myopic 0.9) next to the perfect emulator.
 * ``imitation``: distribution learning, the paper's first experiment, on the basic tasks of

@@ -57,7 +57,8 @@ def train_ppo(
     """Train SB3 PPO on reward ``-cost`` and record its learning curve on that cost.
 
     ``init`` runs on the fresh model before training (e.g. behaviour cloning on ``B_0``, for
-    the BC-pretrain-then-fine-tune baseline); the curve then starts with its cost at step 0.
+    the BC-pretrain-then-fine-tune baseline); the curve then starts with its cost at step 0,
+    and that starting policy is returned if no later evaluation beats it.
     """
     cfg = task.expert_ppo
     make_env = task.expert_env or task.make_env
@@ -229,7 +230,8 @@ def make_shipped(
     """Train the mode experts (or reuse them) and the oracle, record demos, write to ``out``.
 
     With ``reuse_oracle`` the shipped oracle is kept too (only the demos are recorded
-    again). A task's ``oracle_mode`` expert is the oracle itself.
+    again). A task's ``oracle_mode`` expert is the oracle itself; with ``oracle_init_mode``
+    the oracle starts from that mode's expert (trained here, or the reused one).
     """
     out = out or shipped_dir(task)
     out.mkdir(parents=True, exist_ok=True)

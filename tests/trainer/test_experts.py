@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 
+import pytest
 import torch
 
 from trainer.experts import load_demos, make_shipped, shipped_dir
@@ -48,3 +49,15 @@ def test_oracle_starts_from_the_named_mode_expert(tmp_path):
     assert [p.steps for p in report.oracle_curve] == [0]
     oracle = PPO.load(out / "oracle.zip", device="cpu").policy.state_dict()
     assert all(torch.equal(oracle[k], expert[k]) for k in oracle)
+
+
+def test_task_rejects_oracle_modes_it_does_not_have():
+    base = get_task("mountaincar-two-peaks")
+    with pytest.raises(ValueError, match="oracle_init_mode=2, it has 2 modes"):
+        dataclasses.replace(base, oracle_init_mode=2)
+    with pytest.raises(ValueError, match="oracle_init_mode is oracle_mode"):
+        dataclasses.replace(base, oracle_mode=1, oracle_init_mode=1)
+    with pytest.raises(ValueError, match="mode_timesteps has 1 entries for 2 modes"):
+        dataclasses.replace(
+            base, expert_ppo=dataclasses.replace(base.expert_ppo, mode_timesteps=(1000,))
+        )

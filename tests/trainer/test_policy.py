@@ -77,8 +77,10 @@ def test_log_std_decays_per_episode_and_training_keeps_it(factory, data_dir):
     from trainer.worker import TransferWorker
 
     decaying = PolicySettings(log_std_init=-1.0, log_std_decay=0.5)
-    learner, _ = _learner()
+    learner, demos = _learner()
     set_episode_std(learner.model, decaying, 3)
+    assert torch.allclose(learner.model.policy.log_std, torch.tensor(-2.0))
+    train_policy(learner, demos, steps=256, irl=IRLSettings(), rng=np.random.default_rng(2))
     assert torch.allclose(learner.model.policy.log_std, torch.tensor(-2.0))
     set_episode_std(learner.model, SMALL, 3)  # no decay: left alone
     assert torch.allclose(learner.model.policy.log_std, torch.tensor(-2.0))

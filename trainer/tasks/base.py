@@ -60,13 +60,14 @@ class Task:
             of; ``None`` lets the experts take turns.
         learner_overrides: ``section.field=value`` settings that new runs of this task
             start with (measured per task: see benchmarks/RESULTS.md), before the user's.
-        oracle_mode: the mode whose cost is ``c_tar`` itself (halfcheetah: running
-            backward), if any. Its expert is then the oracle, trained once with the oracle's
+        oracle_mode: the mode whose cost is ``c_tar`` itself (hopper and walker2d: their one
+            mode), if any. Its expert is then the oracle, trained once with the oracle's
             budget: a weaker expert of the same cost would cap what imitating its demos can
             score against the oracle.
         oracle_init_mode: the mode whose expert the oracle starts from, if any, before it
             trains on ``c_tar`` (halfcheetah: the backward runner; PPO on ``c_tar`` from
-            scratch found a slower gait than that expert's).
+            scratch found a slower gait than that expert's). Another mode than
+            ``oracle_mode``, whose expert is the oracle itself.
         renderer: ``"module:function"`` returning a clip renderer for this task's qpos.
         emulator_temperature: default ``T`` of the emulator, chosen from the spread of
             ``C_h`` under the basic expert (see ``winnow demos`` output).
@@ -96,6 +97,23 @@ class Task:
     oracle_init_mode: int | None = None
     expert_env: Callable[[], gym.Env] | None = None
     transfer: bool = True
+
+    def __post_init__(self) -> None:
+        modes = len(self.mode_costs)
+        for field in ("oracle_mode", "oracle_init_mode"):
+            mode = getattr(self, field)
+            if mode is not None and not 0 <= mode < modes:
+                raise ValueError(f"task {self.name!r}: {field}={mode}, it has {modes} modes")
+        if self.oracle_init_mode is not None and self.oracle_init_mode == self.oracle_mode:
+            raise ValueError(
+                f"task {self.name!r}: oracle_init_mode is oracle_mode, whose expert is the oracle"
+            )
+        steps = self.expert_ppo.mode_timesteps
+        if steps is not None and len(steps) != modes:
+            raise ValueError(
+                f"task {self.name!r}: expert_ppo.mode_timesteps has {len(steps)} entries "
+                f"for {modes} modes"
+            )
 
     def hidden_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """The emulator's per-step ``c_h = c_tar - c_b``."""
