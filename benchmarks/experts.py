@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import hidden_cost  # noqa: E402
-from trainer.experts import load_demos, shipped_dir  # noqa: E402
+from trainer.experts import load_demos, oracle_start, shipped_dir  # noqa: E402
 from trainer.tasks import all_tasks  # noqa: E402
 
 
@@ -49,9 +49,7 @@ def main() -> None:
             [p["steps"] for p in oc],
             [p["cost"] for p in oc],
             color="green",
-            label="oracle (c_tar)"
-            if task.oracle_init_mode is None
-            else f"oracle (c_tar), from the mode {task.oracle_init_mode} expert",
+            label=f"oracle (c_tar), from {oracle_start(task)}",
         )
         ax.set_xlabel("environment steps")
         ax.set_ylabel("episode cost (deterministic policy)")

@@ -33,10 +33,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import hidden_cost  # noqa: E402
-from trainer.policy import set_episode_std  # noqa: E402
 from trainer.run import open_store  # noqa: E402
 from trainer.store import get_episode, list_candidates, selected_candidates  # noqa: E402
-from trainer.transfer import evaluate, sample_candidates, train_policy  # noqa: E402
+from trainer.transfer import evaluate, sample_candidates  # noqa: E402
 from trainer.types import Trajectory  # noqa: E402
 from trainer.worker import TransferWorker  # noqa: E402
 
@@ -54,30 +53,27 @@ def batch_hidden(worker: TransferWorker, index: int) -> tuple[float, float]:
 
 
 def replay(
-    worker: TransferWorker, index: int, seed: int, *, candidates: int, steps: int | None
+    worker: TransferWorker,
+    index: int,
+    seed: int,
+    hidden: tuple[float, float],
+    *,
+    candidates: int,
+    steps: int | None,
 ) -> dict[str, float]:
     """Episode ``index`` again, from the checkpoint after ``index - 1``, under
-    ``worker.config``."""
+    ``worker.config``; ``hidden`` is ``batch_hidden`` of episode ``index - 1``."""
     config = worker.config
     with worker.factory.begin() as session:
         previous = get_episode(session, worker.run_id, index - 1)
     learner = worker._load(previous.checkpoint_path, index - 1)  # with config's rates
-    before, selected = batch_hidden(worker, index - 1)
+    before, selected = hidden
     rng = np.random.default_rng([seed, index, 7])
     import torch
 
     torch.manual_seed(seed)
     budget = config.budget_settings
-    set_episode_std(learner.model, config.policy, index)  # as the worker does
-    train = train_policy(
-        learner,
-        [t for t, _ in worker.training_set(index)],
-        steps=steps or budget.episode_steps,
-        irl=config.irl,
-        rng=rng,
-        bc_epochs=config.policy.bc_epochs_per_episode,
-        value_warmup_rounds=config.policy.value_warmup_rounds,
-    )
+    train = worker.train_episode(index, learner, rng, steps=steps or budget.episode_steps)
     batch = sample_candidates(worker.task, learner, candidates, rng)
     after = float(np.mean([hidden_cost(t) for t in batch]))
     det = evaluate(worker.task, learner, budget.eval_episodes, rng)
@@ -117,8 +113,9 @@ def main() -> None:
     if (config.irl.hidden, config.irl.state_only) != (original.hidden, original.state_only):
         parser.error("irl.hidden and irl.state_only change the cost net: run a whole run")
     worker.config = config
+    hidden = {k: batch_hidden(worker, k - 1) for k in args.episodes}  # once per episode
     rows = [
-        replay(worker, k, s, candidates=args.candidates, steps=args.steps)
+        replay(worker, k, s, hidden[k], candidates=args.candidates, steps=args.steps)
         for k in args.episodes
         for s in args.seeds
     ]

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.config import BUDGETS  # noqa: E402
-from trainer.experts import shipped_dir  # noqa: E402
+from trainer.experts import oracle_start, shipped_dir  # noqa: E402
 from trainer.tasks import get_task  # noqa: E402
 
 log = logging.getLogger("benchmarks.transfer")
@@ -174,7 +174,7 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
         "oracle": oracle,
         "oracle_std": ref["oracle_target_cost_std"],
         "oracle_curve": ref["oracle_curve"],
-        "oracle_init_mode": task.oracle_init_mode,
+        "oracle_start": oracle_start(task),
         "random": random_policy_cost(task_name),
         "rows": rows,
         "steps": steps,
@@ -210,8 +210,7 @@ def plot(summary: dict, path: Path) -> None:
     ax1.set_title(summary["task"])
     ax1.legend(fontsize=7)
     curve = summary["oracle_curve"]
-    start = summary.get("oracle_init_mode")
-    start = "random init" if start is None else f"the mode {start} expert"
+    start = summary.get("oracle_start", "random init")
     ax2.plot(
         [p["steps"] for p in curve],
         [-p["cost"] for p in curve],

@@ -303,6 +303,12 @@ def make_shipped(
     return report
 
 
+def oracle_start(task: Task) -> str:
+    """Where the task's oracle starts its training on ``c_tar``, for labels."""
+    mode = task.oracle_init_mode
+    return "random init" if mode is None else f"the mode {mode} expert"
+
+
 def _copy_policy(source: PPO) -> Callable[[PPO], None]:
     """``train_ppo`` init: start from ``source``'s policy and value weights."""
 

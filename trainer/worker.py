@@ -186,6 +186,30 @@ class TransferWorker:
         """One episode of Algorithm 1, every step recorded in the store."""
         return self._finish_episode(self._publish_batch(index, learner), learner)
 
+    def train_episode(
+        self,
+        index: int,
+        learner: Learner,
+        rng: np.random.Generator,
+        *,
+        steps: int,
+        progress: BaseCallback | None = None,
+    ) -> TrainStats:
+        """Step 1 of episode ``index``: the episode's exploration noise, then N rounds of IRL
+        and PPO against its training set (``B_{i-1}``, pooled as the config says)."""
+        policy = self.config.policy
+        set_episode_std(learner.model, policy, index)
+        return train_policy(
+            learner,
+            [t for t, _ in self.training_set(index)],
+            steps=steps,
+            irl=self.config.irl,
+            rng=rng,
+            bc_epochs=0 if index == 1 else policy.bc_epochs_per_episode,
+            value_warmup_rounds=policy.value_warmup_rounds,
+            progress=progress,
+        )
+
     def _publish_batch(self, index: int, learner: Learner) -> EpisodeRecord:
         """Steps 1-2: train, sample K candidates, render them, offer the batch for verdicts.
 
@@ -195,21 +219,12 @@ class TransferWorker:
         budget = self.config.budget_settings
         rng = _seed_episode(self.config.seed, index)
         episode = self._begin_episode(index)
-        previous = self.training_set(index)
         steps = budget.first_episode_steps if index == 1 else budget.episode_steps
 
         t0 = time.perf_counter()
         phase = f"episode {index}: training"
-        set_episode_std(learner.model, self.config.policy, index)
-        train = train_policy(
-            learner,
-            [t for t, _ in previous],
-            steps=steps,
-            irl=self.config.irl,
-            rng=rng,
-            bc_epochs=0 if index == 1 else self.config.policy.bc_epochs_per_episode,
-            value_warmup_rounds=self.config.policy.value_warmup_rounds,
-            progress=_StepProgress(self.progress, phase, steps),
+        train = self.train_episode(
+            index, learner, rng, steps=steps, progress=_StepProgress(self.progress, phase, steps)
         )
         t1 = time.perf_counter()
         self.progress(f"episode {index}: sampling", 0, budget.candidates)

@@ -61,3 +61,18 @@ def test_task_rejects_oracle_modes_it_does_not_have():
         dataclasses.replace(
             base, expert_ppo=dataclasses.replace(base.expert_ppo, mode_timesteps=(1000,))
         )
+
+
+def test_mode_experts_train_the_steps_their_mode_is_given(tmp_path):
+    from stable_baselines3 import PPO
+
+    base = get_task("mountaincar-two-peaks")
+    ppo = dataclasses.replace(
+        base.expert_ppo, n_envs=2, n_steps=64, oracle_timesteps=128, mode_timesteps=(128, 256)
+    )
+    out = tmp_path / "shipped"
+    make_shipped(
+        dataclasses.replace(base, expert_ppo=ppo), seed=0, n_demos=2, out=out, eval_episodes=2
+    )
+    steps = [PPO.load(out / f"expert_{m}.zip", device="cpu").num_timesteps for m in (0, 1)]
+    assert steps == [128, 256]

@@ -107,9 +107,10 @@ TASK = register(
         oracle_init_mode=1,
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 314 to 437, backward -904
-        # to -578 (with the demos' action noise). T = 100 accepts a forward runner with
-        # p < 1e-3 next to any backward one, and a backward one 1 m/s slower than the batch's
-        # best (C_h 200 higher) with p = 0.14: the verdicts rank speed as well as direction.
+        # to -578 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with T = 100,
+        # a forward demo next to a backward one (C_h at least 892 higher) is accepted with
+        # p < 1e-3, and a backward runner 1 m/s slower than the batch's best (C_h 200 higher)
+        # with p = exp(-2) = 0.14: the verdicts rank speed as well as direction.
         emulator_temperature=100.0,
         # The repo's PPO defaults (no observation normalization in this code path). The
         # backward expert gained 5 % from 2M to 4M steps, close to its plateau (learning
