@@ -27,8 +27,9 @@ from trainer.types import Trajectory
 log = logging.getLogger(__name__)
 
 SHIPPED = Path(__file__).parent / "tasks" / "shipped"
-DEMO_NOISE_STD = 0.3
-"""Action noise of the demonstrations: about the learner's own (see ``record_demos``)."""
+DEMO_NOISE_STD = Task.demo_noise_std
+"""Action noise of the demonstrations unless a task sets its own: about the learner's own
+(see ``record_demos``) on actions in [-1, 1]."""
 
 
 @dataclass(frozen=True)
@@ -274,7 +275,7 @@ def make_shipped(
     if task.oracle_mode is not None:
         oracle.save(out / f"expert_{task.oracle_mode}.zip")
         experts[task.oracle_mode], curves[task.oracle_mode] = oracle, oracle_curve
-    noise = DEMO_NOISE_STD
+    noise = task.demo_noise_std
     rng = np.random.default_rng(seed)
     demos = record_demos(task, experts, n_demos, rng, noise_std=noise)
     save_demos(out / "demos.npz", demos)

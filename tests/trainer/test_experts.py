@@ -76,3 +76,30 @@ def test_mode_experts_train_the_steps_their_mode_is_given(tmp_path):
     )
     steps = [PPO.load(out / f"expert_{m}.zip", device="cpu").num_timesteps for m in (0, 1)]
     assert steps == [128, 256]
+
+
+def test_demos_carry_the_task_s_own_action_noise(tmp_path):
+    """``Task.demo_noise_std``: the demos' actions are the expert's mean plus that noise (the
+    humanoid's actions lie in [-0.4, 0.4], so the default 0.3 would swamp them)."""
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from trainer.rollout import sb3_actor
+
+    task = dataclasses.replace(get_task("reacher-two-targets"), demo_noise_std=0.05)
+    out = tmp_path / "shipped"
+    shutil.copytree(shipped_dir(task), out)
+    report = make_shipped(
+        task, seed=3, n_demos=4, out=out, reuse_experts=True, reuse_oracle=True, eval_episodes=2
+    )
+    assert report.noise_std == 0.05
+    experts = [PPO.load(out / f"expert_{m}.zip", device="cpu") for m in (0, 1)]
+    means = [sb3_actor(e.policy, deterministic=True) for e in experts]
+    noise = []
+    for demo, mode in zip(load_demos(out / "demos.npz"), report.demo_modes, strict=True):
+        mean = means[mode](demo.obs[:-1])
+        inside = (np.abs(mean) < 0.8) & (np.abs(demo.actions) < 1.0)  # rollout clips to [-1, 1]
+        noise.append((demo.actions - mean)[inside])
+    noise = np.concatenate(noise)
+    assert len(noise) > 100
+    assert noise.std() == pytest.approx(0.05, rel=0.2)

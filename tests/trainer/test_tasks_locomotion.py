@@ -1,5 +1,6 @@
-"""Hopper and Walker2d, kept for distribution learning: their basic cost is gymnasium's own
-reward, their episodes never end early, and their shipped demos really walk."""
+"""Hopper, Walker2d and Humanoid, kept for distribution learning: their basic cost is
+gymnasium's own reward, their episodes never end early, their shipped demos do what their
+experts do, and the learner explores with the demos' own noise."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from tests.trainer.smoke import assert_draws
 from trainer.experts import load_demos, shipped_dir
 from trainer.tasks import all_tasks, get_task, require_transfer
 
-ENVS = {"hopper": "Hopper-v5", "walker2d": "Walker2d-v5"}
+ENVS = {"hopper": "Hopper-v5", "walker2d": "Walker2d-v5", "humanoid": "Humanoid-v5"}
 
 
 @pytest.mark.parametrize("name", sorted(ENVS))
@@ -88,12 +89,48 @@ def test_shipped_demos_walk_forward(name):
     report = json.loads((folder / "experts.json").read_text())
     assert len(demos) == report["n_demos"]
     assert all(d.length == task.horizon for d in demos)
-    # Healthy and moving forward on average: far below a standing body's cost of -1 a step.
     costs = np.array([d.basic_cost for d in demos]) / task.horizon
-    assert costs.mean() < -1.5, costs.mean()
+    if name == "humanoid":
+        # Its 2M-step PPO expert stays up 84-209 steps before it falls (random actions: 18-30).
+        healthy = [((d.obs[:, 0] > 1.0) & (d.obs[:, 0] < 2.0)).sum() for d in demos]
+        assert min(healthy) >= 80, healthy
+        assert costs.mean() < -0.5, costs.mean()  # random actions: +0.05 to +0.2 a step
+    else:
+        # Healthy and moving forward on average: far below a standing body's -1 a step.
+        assert costs.mean() < -1.5, costs.mean()
 
 
 @pytest.mark.parametrize("name", sorted(ENVS))
 def test_renderer_draws_a_demonstration(name):
     task = get_task(name)
     assert_draws(task, load_demos(shipped_dir(task) / "demos.npz")[0])
+
+
+@pytest.mark.parametrize("name", sorted(ENVS))
+def test_learner_explores_with_the_demos_own_noise(name):
+    """D includes ``pi(a | s)``: the learner's action std at the demonstrated states is the
+    noise the demos were recorded with, and it is the same at every state (no gSDE)."""
+    import torch
+
+    from trainer.config import TransferConfig
+    from trainer.transfer import Learner
+
+    task = get_task(name)
+    folder = shipped_dir(task)
+    report = json.loads((folder / "experts.json").read_text())
+    assert report["noise_std"] == task.demo_noise_std
+    config = TransferConfig.for_task(name, budget="smoke", render=False, seed=0)
+    demos = load_demos(folder / "demos.npz")[:2]
+    learner = Learner.fresh(
+        task,
+        demos,
+        policy=config.policy,
+        irl=config.irl,
+        bc_epochs=0,
+        seed=0,
+        rng=np.random.default_rng(0),
+    )
+    obs = torch.as_tensor(np.concatenate([d.obs[:-1] for d in demos]), dtype=torch.float32)
+    with torch.no_grad():
+        std = learner.model.policy.get_distribution(obs).distribution.stddev.numpy()
+    np.testing.assert_allclose(std, task.demo_noise_std, rtol=1e-4)

@@ -60,6 +60,11 @@ def walker2d(settings: RenderSettings) -> MujocoRenderer:
     return _following_torso("walker2d_v5.xml", settings)
 
 
+def humanoid(settings: RenderSettings) -> MujocoRenderer:
+    """Humanoid-v5, side view following the torso."""
+    return _following_torso("humanoid.xml", settings)
+
+
 def ant(settings: RenderSettings) -> MujocoRenderer:
     """Ant-v5, oblique view from behind and above, following the torso.
 

@@ -78,6 +78,8 @@ class Task:
             demos, in ``make_env``.
         transfer: ``False`` for an environment kept for distribution learning only (its
             ``c_tar`` is ``c_b``): it has experts and demos, but no run can be made of it.
+        demo_noise_std: std of the Gaussian action noise in the demonstrations, about the
+            learner's own noise (set by ``learner_overrides``) on this task's action scale.
     """
 
     name: str
@@ -97,6 +99,7 @@ class Task:
     oracle_init_mode: int | None = None
     expert_env: Callable[[], gym.Env] | None = None
     transfer: bool = True
+    demo_noise_std: float = 0.3
 
     def __post_init__(self) -> None:
         modes = len(self.mode_costs)

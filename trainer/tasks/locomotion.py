@@ -1,4 +1,4 @@
-"""Hopper and Walker2d, for distribution learning only (the paper's first experiment).
+"""Hopper, Walker2d and Humanoid, for distribution learning only (the paper's first experiment).
 
 These tasks have one mode and no target: ``c_tar = c_b``, so there is nothing to transfer
 (``transfer=False``: ``winnow train`` and ``POST /api/runs`` refuse them). They exist so that
@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
+from gymnasium.envs.mujoco.humanoid_v5 import HumanoidEnv
 from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 
 from trainer.tasks.base import NoReward, PPOSettings, Task, register
@@ -75,6 +76,43 @@ def make_walker(*, terminate: bool = False) -> gym.Env:
     return gym.wrappers.TimeLimit(NoReward(env), max_episode_steps=HORIZON)
 
 
+def make_humanoid(*, terminate: bool = False) -> gym.Env:
+    env = HumanoidEnv(terminate_when_unhealthy=terminate)
+    return gym.wrappers.TimeLimit(NoReward(env), max_episode_steps=HORIZON)
+
+
+HUMANOID_CINERT = slice(45, 175)
+"""``cinert[1:]`` in Humanoid-v5's observation (after ``qpos[2:]``, 22, and ``qvel``, 23): per
+body ``(I (6), m c (3), m)``, c the body's centre of mass from the tree's."""
+HUMANOID_CVEL = slice(175, 253)
+"""``cvel[1:]``: per body ``(angular (3), linear (3))`` velocity at the tree's centre of mass."""
+HUMANOID_CONTACT = 78
+"""The observation ends with ``cfrc_ext[1:]``: 13 bodies, 6 forces each."""
+
+
+def humanoid_mass_center_vx(obs: np.ndarray) -> np.ndarray:
+    """The x velocity of the whole body's centre of mass, gymnasium's ``x_velocity``:
+    ``sum_i (m_i v_i + w_i x m_i c_i) / sum_i m_i`` over the bodies in the observation."""
+    n = len(obs)
+    cinert = obs[:, HUMANOID_CINERT].astype(np.float64).reshape(n, -1, 10)
+    cvel = obs[:, HUMANOID_CVEL].astype(np.float64).reshape(n, -1, 6)
+    mass, moment = cinert[..., 9], cinert[..., 6:9]
+    momentum = mass[..., None] * cvel[..., 3:] + np.cross(cvel[..., :3], moment)
+    return momentum.sum(axis=1)[:, 0] / mass.sum(axis=1)
+
+
+def humanoid_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``c_b`` of Humanoid: gymnasium's v5 reward negated, ``-(1.25 v_x + 5 healthy) + 0.1
+    |a|^2 + min(5e-7 |F_contact|^2, 10)``, healthy while the torso's height is in (1, 2) and
+    ``v_x`` the centre of mass's (the root's own velocity swings with the limbs)."""
+    z = obs[:, 0].astype(np.float64)
+    healthy = ((z > 1.0) & (z < 2.0)).astype(np.float64)
+    velocity = humanoid_mass_center_vx(obs)
+    control = 0.1 * np.square(actions).sum(axis=1)
+    contact = np.minimum(5e-7 * np.square(obs[:, -HUMANOID_CONTACT:]).sum(axis=1), 10.0)
+    return -(1.25 * velocity + 5.0 * healthy) + control + contact
+
+
 def hopper_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """``c_b`` of Hopper: ``-(v_x + healthy) + 1e-3 |a|^2``."""
     return HOPPER.cost(obs, actions)
@@ -91,15 +129,25 @@ _EXPERT = PPOSettings(total_timesteps=1_000_000, oracle_timesteps=1_000_000)
 benchmarks/RESULTS.md, "Distribution learning")."""
 
 
-def _register(name: str, description: str, make_env, cost) -> Task:
-    """One single-mode task whose expert is its own oracle (``c_tar = c_b``)."""
+def _register(name: str, description: str, make_env, cost, **fields) -> Task:
+    """One single-mode task whose expert is its own oracle (``c_tar = c_b``).
+
+    Its learner explores with plain Gaussian noise of the demonstrations' own std, not with
+    gSDE: D's ``pi(a | s)`` then rates a demonstrated action by the same noise that made it.
+    With gSDE (whose std follows the policy's features) Winnow's D told the demos apart by
+    their noise and its policy imitated them half as well (RESULTS.md, Hopper 0.53 against
+    1.24 of the demos' score). The transfer tasks keep gSDE: their candidates must differ in
+    where they go, and their later selected sets are the learner's own samples.
+    """
+    noise = fields.get("demo_noise_std", Task.demo_noise_std)
+    explore = ("policy.use_sde=false", f"policy.log_std_init={np.log(noise):.4f}")
     return register(
         Task(
             name=name,
             description=f"{description} (distribution learning only: no target task).",
             make_env=make_env,
             horizon=HORIZON,
-            dt=DT,
+            dt=fields.pop("dt", DT),
             basic_cost=cost,
             target_cost=cost,
             mode_costs=(cost,),
@@ -108,11 +156,25 @@ def _register(name: str, description: str, make_env, cost) -> Task:
             # Importing trainer.render picks the GL backend before mujoco is imported.
             renderer=f"trainer.render.presets:{name}",
             emulator_temperature=1.0,  # never used: no run is made of these tasks
-            expert_ppo=_EXPERT,
+            expert_ppo=fields.pop("expert_ppo", _EXPERT),
             transfer=False,
+            learner_overrides=explore,
+            **fields,
         )
     )
 
 
 HOPPER_TASK = _register("hopper", "Hopper-v5, hop forward", make_hopper, hopper_cost)
 WALKER_TASK = _register("walker2d", "Walker2d-v5, walk forward", make_walker, walker_cost)
+HUMANOID_TASK = _register(
+    "humanoid",
+    "Humanoid-v5, walk forward",
+    make_humanoid,
+    humanoid_cost,
+    dt=0.015,  # frame skip 5 of 0.003 s: 500 steps are 7.5 s
+    # The repo's PPO defaults for 2M steps (about 30 min of one core here): far from
+    # gymnasium's best humanoids, which take tens of millions of steps; see RESULTS.md.
+    expert_ppo=PPOSettings(total_timesteps=2_000_000, oracle_timesteps=2_000_000),
+    # Actions lie in [-0.4, 0.4]: the demos' and the learner's noise are scaled with them.
+    demo_noise_std=0.1,
+)
