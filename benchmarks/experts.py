@@ -79,6 +79,40 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for name, m, n, h0, h1, b0, b1 in mixes:
         print(f"| {name} | {m} | {n} | {h0:.2f} to {h1:.2f} | {b0:.2f} to {b1:.2f} |")
+    humanoid_upright_steps()
+
+
+def humanoid_upright_steps(rollouts: int = 10) -> None:
+    """How long the humanoid's demonstrations stay upright, against zero and random actions
+    (its expert is weak: this says how much it does)."""
+    import numpy as np
+
+    from trainer.rollout import rollout
+    from trainer.tasks import get_task
+    from trainer.tasks.locomotion import humanoid_upright
+
+    task = get_task("humanoid")
+    path = shipped_dir(task) / "demos.npz"
+    if not path.exists():
+        return
+    rng = np.random.default_rng(0)
+    act_dim = task.make_env().action_space.shape[0]
+    policies = {
+        "zero actions": lambda obs: np.zeros((len(obs), act_dim)),
+        "random actions": lambda obs: rng.uniform(-0.4, 0.4, (len(obs), act_dim)),
+    }
+    rows = [("demonstrations", load_demos(path))]
+    rows += [(name, rollout(task, act, rollouts, rng)) for name, act in policies.items()]
+    print()
+    print("Humanoid: steps upright (torso height in (1, 2)) of 500, and basic cost:")
+    print()
+    print("| policy | rollouts | steps upright | basic cost |")
+    print("|---|---|---|---|")
+    for name, trajs in rows:
+        up = [int(humanoid_upright(t.obs[:-1]).sum()) for t in trajs]
+        cost = np.array([t.basic_cost for t in trajs])
+        spread = f"{cost.mean():.1f} +- {cost.std():.1f}"
+        print(f"| {name} | {len(trajs)} | {min(up)}-{max(up)} | {spread} |")
 
 
 if __name__ == "__main__":

@@ -52,6 +52,11 @@ class IRLSettings:
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
     larger and steadier target than one batch's accepted half."""
+    input_clip: float = 0.0
+    """Clip the cost net's standardized inputs to +- this (0: no clip). Inputs are scaled by
+    ``B_0``'s std; where the demos hardly vary (Humanoid's contact forces on limbs that never
+    touch the ground in them), a policy sample lands thousands of stds away and D tells it
+    apart by that one coordinate."""
     discriminator: str = "airl"
     """``airl``: the paper's ``D = exp(-c) / (exp(-c) + pi)``, reward ``log D - log(1 - D)``.
     ``gail``: a plain classifier ``D = sigmoid(-c)`` and reward ``-log(1 - D)`` (GAIL), for
@@ -76,9 +81,11 @@ class CostNet(nn.Module):
         mean: np.ndarray,
         std: np.ndarray,
         state_only: bool = False,
+        input_clip: float = 0.0,
     ) -> None:
         super().__init__()
         self.state_only = state_only
+        self.input_clip = input_clip
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
         layers: list[nn.Module] = []
@@ -91,6 +98,8 @@ class CostNet(nn.Module):
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         x = (torch.cat([obs, actions], dim=-1) - self.mean) / self.std
+        if self.input_clip > 0:
+            x = x.clamp(-self.input_clip, self.input_clip)
         if self.state_only:
             x = x[..., : x.shape[-1] - actions.shape[-1]]
         return self.mlp(x).squeeze(-1)
@@ -103,6 +112,7 @@ class CostNet(nn.Module):
         hidden: tuple[int, ...],
         *,
         state_only: bool = False,
+        input_clip: float = 0.0,
     ) -> CostNet:
         """A fresh net whose input standardization uses these pairs' statistics."""
         x = np.concatenate([obs, actions], axis=1)
@@ -113,6 +123,7 @@ class CostNet(nn.Module):
             mean=x.mean(0),
             std=x.std(0),
             state_only=state_only,
+            input_clip=input_clip,
         )
 
     def numpy_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:

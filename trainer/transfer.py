@@ -63,7 +63,11 @@ class Learner:
         if bc_epochs:
             pretrain_bc(model, demo_pairs, epochs=bc_epochs, rng=rng)
         cost = CostNet.for_data(
-            demo_pairs.obs, demo_pairs.actions, irl.hidden, state_only=irl.state_only
+            demo_pairs.obs,
+            demo_pairs.actions,
+            irl.hidden,
+            state_only=irl.state_only,
+            input_clip=irl.input_clip,
         )
         return cls(model, cost, make_optimizer(cost, irl), RunningMeanStd(shape=()))
 
@@ -100,6 +104,7 @@ class Learner:
             mean=np.zeros(width),
             std=np.ones(width),
             state_only=irl.state_only,
+            input_clip=irl.input_clip,
         )
         cost.load_state_dict(state["cost"])
         optimizer = make_optimizer(cost, irl)

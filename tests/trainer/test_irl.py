@@ -86,6 +86,28 @@ def test_state_only_cost_ignores_actions():
     assert not np.allclose(full.numpy_cost(obs, acts), full.numpy_cost(obs, -acts))
 
 
+def test_input_clip_bounds_what_one_far_coordinate_can_do():
+    """A coordinate the demos hardly vary in puts a policy sample thousands of stds away;
+    with ``input_clip`` the net sees at most +- clip there, and within it nothing changes."""
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(64, 3)).astype(np.float32)
+    obs[:, 2] = 1e-4 * rng.normal(size=64)  # all but constant in the demos
+    acts = rng.normal(size=(64, 2)).astype(np.float32)
+    torch.manual_seed(0)
+    clipped = CostNet.for_data(obs, acts, (16,), input_clip=5.0)
+    torch.manual_seed(0)
+    plain = CostNet.for_data(obs, acts, (16,))
+    far, edge = obs.copy(), obs.copy()
+    far[:, 2] = 1.0  # 1e3 stds away (the std is floored at 1e-3)
+    edge[:, 2] = clipped.mean[2].item() + 4.99 * clipped.std[2].item()  # just inside the clip
+    np.testing.assert_allclose(clipped.numpy_cost(obs, acts), plain.numpy_cost(obs, acts))
+    np.testing.assert_allclose(clipped.numpy_cost(edge, acts), plain.numpy_cost(edge, acts))
+    np.testing.assert_allclose(
+        clipped.numpy_cost(far, acts), clipped.numpy_cost(edge, acts), rtol=1e-2, atol=1e-3
+    )
+    assert not np.allclose(plain.numpy_cost(far, acts), plain.numpy_cost(edge, acts), atol=1e-2)
+
+
 def test_gail_discriminator_is_a_plain_classifier_with_reward_minus_log_one_minus_d():
     """The GAIL comparison on the same code path: D = sigmoid(-c), no pi inside it, and the
     policy's reward -log(1 - D); on the toy densities its logit learns log p_E / pi itself."""

@@ -91,7 +91,7 @@ def test_shipped_demos_walk_forward(name):
     assert all(d.length == task.horizon for d in demos)
     costs = np.array([d.basic_cost for d in demos]) / task.horizon
     if name == "humanoid":
-        # Its 2M-step PPO expert stays up 84-209 steps before it falls (random actions: 18-30).
+        # Its 2M-step PPO expert stays up 84-209 steps before it falls (random actions: 17-35).
         healthy = [((d.obs[:, 0] > 1.0) & (d.obs[:, 0] < 2.0)).sum() for d in demos]
         assert min(healthy) >= 80, healthy
         assert costs.mean() < -0.5, costs.mean()  # random actions: +0.05 to +0.2 a step
@@ -106,7 +106,7 @@ def test_renderer_draws_a_demonstration(name):
     assert_draws(task, load_demos(shipped_dir(task) / "demos.npz")[0])
 
 
-@pytest.mark.parametrize("name", sorted(ENVS))
+@pytest.mark.parametrize("name", [*sorted(ENVS), "halfcheetah-backward"])
 def test_learner_explores_with_the_demos_own_noise(name):
     """D includes ``pi(a | s)``: the learner's action std at the demonstrated states is the
     noise the demos were recorded with, and it is the same at every state (no gSDE)."""

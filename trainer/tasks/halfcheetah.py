@@ -105,6 +105,12 @@ TASK = register(
         # the backward expert's -2361 (step 0 of the oracle curve in experts.json; see
         # benchmarks/RESULTS.md, "HalfCheetah task, third version").
         oracle_init_mode=1,
+        # Plain Gaussian exploration of the demos' own std (0.3), not gSDE: D's pi(a | s)
+        # then rates B_0's actions by the noise that made them, and the candidates still
+        # differ in where they go, by direction. Measured, 3 seeds (RESULTS.md, "HalfCheetah
+        # with a learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against
+        # gSDE's -0.12 +- 0.07.
+        learner_overrides=("policy.use_sde=false", "policy.log_std_init=-1.204"),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 314 to 437, backward -904
         # to -578 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with T = 100,

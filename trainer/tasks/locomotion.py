@@ -101,12 +101,16 @@ def humanoid_mass_center_vx(obs: np.ndarray) -> np.ndarray:
     return momentum.sum(axis=1)[:, 0] / mass.sum(axis=1)
 
 
+def humanoid_upright(obs: np.ndarray) -> np.ndarray:
+    """Gymnasium's "healthy" humanoid: the torso's height ``qpos[2]`` in (1, 2)."""
+    return (obs[:, 0] > 1.0) & (obs[:, 0] < 2.0)
+
+
 def humanoid_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """``c_b`` of Humanoid: gymnasium's v5 reward negated, ``-(1.25 v_x + 5 healthy) + 0.1
     |a|^2 + min(5e-7 |F_contact|^2, 10)``, healthy while the torso's height is in (1, 2) and
     ``v_x`` the centre of mass's (the root's own velocity swings with the limbs)."""
-    z = obs[:, 0].astype(np.float64)
-    healthy = ((z > 1.0) & (z < 2.0)).astype(np.float64)
+    healthy = humanoid_upright(obs).astype(np.float64)
     velocity = humanoid_mass_center_vx(obs)
     control = 0.1 * np.square(actions).sum(axis=1)
     contact = np.minimum(5e-7 * np.square(obs[:, -HUMANOID_CONTACT:]).sum(axis=1), 10.0)
@@ -172,7 +176,7 @@ HUMANOID_TASK = _register(
     make_humanoid,
     humanoid_cost,
     dt=0.015,  # frame skip 5 of 0.003 s: 500 steps are 7.5 s
-    # The repo's PPO defaults for 2M steps (about 30 min of one core here): far from
+    # The repo's PPO defaults for 2M steps (63 min here, next to other runs): far from
     # gymnasium's best humanoids, which take tens of millions of steps; see RESULTS.md.
     expert_ppo=PPOSettings(total_timesteps=2_000_000, oracle_timesteps=2_000_000),
     # Actions lie in [-0.4, 0.4]: the demos' and the learner's noise are scaled with them.
