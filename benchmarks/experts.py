@@ -80,6 +80,7 @@ def main() -> None:
     for name, m, n, h0, h1, b0, b1 in mixes:
         print(f"| {name} | {m} | {n} | {h0:.2f} to {h1:.2f} | {b0:.2f} to {b1:.2f} |")
     humanoid_upright_steps()
+    input_scaling(("hopper", "walker2d", "humanoid"))
 
 
 def humanoid_upright_steps(rollouts: int = 10) -> None:
@@ -113,6 +114,39 @@ def humanoid_upright_steps(rollouts: int = 10) -> None:
         cost = np.array([t.basic_cost for t in trajs])
         spread = f"{cost.mean():.1f} +- {cost.std():.1f}"
         print(f"| {name} | {len(trajs)} | {min(up)}-{max(up)} | {spread} |")
+
+
+def input_scaling(names: tuple[str, ...], rollouts: int = 5) -> None:
+    """How far zero-action rollouts land from ``B_0`` in the cost net's input scaling (its
+    inputs are standardized by the demos' mean and std, the std floored at 1e-3)."""
+    import numpy as np
+
+    from trainer.rollout import rollout
+    from trainer.tasks import get_task
+
+    print()
+    print("Cost-net inputs of zero-action rollouts, in demo stds:")
+    print()
+    print("| task | inputs | inputs beyond 10 stds | largest | 99th pct |")
+    print("|---|---|---|---|---|")
+    for name in names:
+        task = get_task(name)
+        path = shipped_dir(task) / "demos.npz"
+        if not path.exists():
+            continue
+        demos = load_demos(path)
+        x = np.concatenate([np.concatenate([d.obs[:-1], d.actions], 1) for d in demos])
+        mean, std = x.mean(0), np.maximum(x.std(0), 1e-3)
+        width = demos[0].actions.shape[1]
+        trajs = rollout(
+            task, lambda obs, w=width: np.zeros((len(obs), w)), rollouts, np.random.default_rng(0)
+        )
+        y = np.concatenate([np.concatenate([t.obs[:-1], t.actions], 1) for t in trajs])
+        z = np.abs((y - mean) / std)
+        print(
+            f"| {name} | {x.shape[1]} | {int((z.max(0) > 10).sum())} | {z.max():.1f} | "
+            f"{np.percentile(z, 99):.1f} |"
+        )
 
 
 if __name__ == "__main__":

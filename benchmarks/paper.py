@@ -409,6 +409,8 @@ def imitation(args: argparse.Namespace) -> None:
     print()
     steps_flag = f" --steps {args.steps}" if args.steps else ""
     steps_flag += "".join(f" --set {item}" for item in args.set)
+    if args.seeds != [0, 1, 2]:
+        steps_flag += " --seeds " + " ".join(str(seed) for seed in args.seeds)
     if args.out != OUT:
         steps_flag += f" --out {args.out}"
     print(f"    python benchmarks/paper.py imitation --tasks {' '.join(args.tasks)}{steps_flag}")
