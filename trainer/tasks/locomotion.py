@@ -176,8 +176,8 @@ HUMANOID_TASK = _register(
     make_humanoid,
     humanoid_cost,
     dt=0.015,  # frame skip 5 of 0.003 s: 500 steps are 7.5 s
-    # The repo's PPO defaults for 2M steps (63 min here, next to other runs): far from
-    # gymnasium's best humanoids, which take tens of millions of steps; see RESULTS.md.
+    # The repo's PPO defaults for 2M steps (63 min here, next to other runs). Its expert
+    # stays up 84-209 of 500 steps and then falls: not a walker (RESULTS.md, "Humanoid").
     expert_ppo=PPOSettings(total_timesteps=2_000_000, oracle_timesteps=2_000_000),
     # Actions lie in [-0.4, 0.4]: the demos' and the learner's noise are scaled with them.
     demo_noise_std=0.1,
