@@ -54,7 +54,7 @@ class IRLSettings:
     larger and steadier target than one batch's accepted half."""
     input_clip: float = 0.0
     """Clip the cost net's standardized inputs to +- this (0: no clip). Inputs are scaled by
-    ``B_0``'s std; where the demos hardly vary (Humanoid's contact forces on limbs that never
+    ``B_0``'s std; where the demos hardly vary (Humanoid's contact forces on limbs that rarely
     touch the ground in them), a policy sample lands thousands of stds away and D tells it
     apart by that one coordinate."""
     discriminator: str = "airl"

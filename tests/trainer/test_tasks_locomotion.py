@@ -50,6 +50,30 @@ def test_basic_cost_is_the_negated_gymnasium_reward(name):
     env.close()
 
 
+def test_humanoid_velocity_is_the_centre_of_mass_s():
+    """Humanoid's ``v_x`` comes from the observation's ``cinert`` and ``cvel``: averaged over
+    the step, it is gymnasium's ``x_velocity`` (the centre of mass's displacement over the
+    step), which the torso's own ``qvel[0]`` is not."""
+    from trainer.tasks.locomotion import humanoid_mass_center_vx
+
+    env = gym.make("Humanoid-v5", terminate_when_unhealthy=False).unwrapped
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=1)
+    ours, root, theirs = [], [], []
+    for _ in range(300):
+        action = rng.uniform(env.action_space.low, env.action_space.high)
+        before = humanoid_mass_center_vx(obs[None])[0]
+        root.append(obs[22])
+        obs, _, _, _, info = env.step(action)
+        ours.append((before + humanoid_mass_center_vx(obs[None])[0]) / 2)
+        theirs.append(info["x_velocity"])
+    ours, root, theirs = np.array(ours), np.array(root), np.array(theirs)
+    assert np.corrcoef(ours, theirs)[0, 1] > 0.98
+    assert np.abs(ours - theirs).max() < 0.2
+    assert np.abs(root - theirs).max() > 0.5  # the root's velocity would not do
+    env.close()
+
+
 @pytest.mark.parametrize("name", sorted(ENVS))
 def test_fallen_walker_keeps_going_without_reward(name):
     task = get_task(name)

@@ -140,8 +140,9 @@ def _register(name: str, description: str, make_env, cost, **fields) -> Task:
     gSDE: D's ``pi(a | s)`` then rates a demonstrated action by the same noise that made it.
     With gSDE (whose std follows the policy's features) Winnow's D told the demos apart by
     their noise and its policy imitated them half as well (RESULTS.md, Hopper 0.53 against
-    1.24 of the demos' score). The transfer tasks keep gSDE: their candidates must differ in
-    where they go, and their later selected sets are the learner's own samples.
+    1.24 of the demos' score). HalfCheetah does the same (its candidates differ by the
+    direction they run); the reacher and the ant keep gSDE, whose candidates must differ in
+    where they go.
     """
     noise = fields.get("demo_noise_std", Task.demo_noise_std)
     explore = ("policy.use_sde=false", f"policy.log_std_init={np.log(noise):.4f}")
