@@ -79,13 +79,24 @@ def cached(path: Path, make) -> dict:
     return result
 
 
-def cached_run(make, task_name: str, steps: int, out: Path, job: tuple[str, int]) -> dict:
-    """``make(task_name, method, seed, steps)`` for ``job = (method, seed)``, cached in ``out``."""
+def cached_run(
+    make, task_name: str, steps: int, out: Path, job: tuple[str, int], expect=None
+) -> dict:
+    """``make(task_name, method, seed, steps)`` for ``job = (method, seed)``, cached in ``out``.
+
+    A cached run made with another step count, or (where ``expect(method)`` gives the learner
+    settings and the run recorded its own) other settings, is refused rather than reused.
+    """
     method, seed = job
-    return cached(
-        out / f"{task_name}-{method}-seed{seed}.json",
-        lambda: make(task_name, method, seed, steps),
-    )
+    path = out / f"{task_name}-{method}-seed{seed}.json"
+    result = cached(path, lambda: make(task_name, method, seed, steps))
+    if result.get("steps", steps) != steps:
+        raise SystemExit(
+            f"{path} holds a run of {result['steps']} steps, not {steps}: use another --out"
+        )
+    if expect is not None and "config" in result and result["config"] != expect(method):
+        raise SystemExit(f"{path} was made with other learner settings: use another --out")
+    return result
 
 
 def save_figure(fig, name: str) -> Path:
@@ -319,19 +330,16 @@ def _imitation(
     task_name: str, method: str, seed: int, steps: int, overrides: tuple[str, ...] = ()
 ) -> dict:
     """Adversarial imitation of ``B_0`` from scratch; the basic cost reached."""
-    import dataclasses
 
     import torch
 
-    from trainer.config import TransferConfig
     from trainer.experts import load_demos, shipped_dir
     from trainer.transfer import Learner, evaluate, train_policy
 
     torch.set_num_threads(1)
     task = get_task(task_name)
-    config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
-    config = config.with_overrides(list(overrides))
-    irl = dataclasses.replace(config.irl, discriminator=method)
+    config = _imitation_config(task_name, method, overrides, seed=seed)
+    irl = config.irl
     demos = load_demos(shipped_dir(task) / "demos.npz")
     rng = np.random.default_rng([seed, 7])
     t0 = time.perf_counter()
@@ -350,7 +358,26 @@ def _imitation(
         "basic_cost_stochastic": evaluation.basic_cost_stochastic,
         "discriminator_accuracy": stats.discriminator_accuracy,
         "demo_basic_cost": float(np.mean([d.basic_cost for d in demos])),
+        "config": _learner_settings(config),
     }
+
+
+def _imitation_config(task_name: str, method: str, overrides: tuple[str, ...], *, seed: int = 0):
+    """The task's learner settings with ``overrides``, D of kind ``method``."""
+    import dataclasses
+
+    from trainer.config import TransferConfig
+
+    config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
+    config = config.with_overrides(list(overrides))
+    return dataclasses.replace(config, irl=dataclasses.replace(config.irl, discriminator=method))
+
+
+def _learner_settings(config) -> dict:
+    """The policy and IRL settings of ``config`` as JSON stores them (tuples as lists)."""
+    return json.loads(
+        json.dumps({"policy": config.to_dict()["policy"], "irl": config.to_dict()["irl"]})
+    )
 
 
 def imitation(args: argparse.Namespace) -> None:
@@ -371,7 +398,11 @@ def imitation(args: argparse.Namespace) -> None:
         steps = args.steps or task.expert_ppo.total_timesteps
         jobs = [(m, s) for m in ("airl", "gail") for s in args.seeds]
         make = functools.partial(_imitation, overrides=tuple(args.set))
-        one = functools.partial(cached_run, make, task_name, steps, out)
+
+        def expect(method, task_name=task_name):
+            return _learner_settings(_imitation_config(task_name, method, tuple(args.set)))
+
+        one = functools.partial(cached_run, make, task_name, steps, out, expect=expect)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         ref = json.loads((shipped_dir(task) / "experts.json").read_text())
