@@ -23,7 +23,6 @@ sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import acceptance_probabilities, hidden_cost  # noqa: E402
 from trainer.experts import (  # noqa: E402
-    DEMO_NOISE_STD,
     basic_expert,
     load_demos,
     load_experts,
@@ -54,7 +53,8 @@ def experts_table(task, rng: np.random.Generator) -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     for k, model in enumerate(load_experts(task)):
         mean = sb3_actor(model.policy, deterministic=True)
-        for noise, act in ((0.0, mean), (DEMO_NOISE_STD, noisy(mean, DEMO_NOISE_STD, rng))):
+        std = task.demo_noise_std
+        for noise, act in ((0.0, mean), (std, noisy(mean, std, rng))):
             trajs = rollout(task, act, EPISODES, rng)
             vs = np.array([_motion(t)[0] for t in trajs])
             v = vs.mean(axis=0)
@@ -128,9 +128,10 @@ def acceptance_table(task, rng: np.random.Generator, batch: int = 50) -> None:
     noisy rollouts: the oracle's own (a finished transfer), and the basic expert's (episode 1,
     per direction)."""
     experts = load_experts(task)
-    oracle = noisy(sb3_actor(load_oracle(task).policy, deterministic=True), DEMO_NOISE_STD, rng)
+    std = task.demo_noise_std
+    oracle = noisy(sb3_actor(load_oracle(task).policy, deterministic=True), std, rng)
     target = np.array([hidden_cost(t) for t in rollout(task, oracle, batch, rng)])
-    acts = basic_expert(task, experts, batch, noise_std=DEMO_NOISE_STD, rng=rng)
+    acts = basic_expert(task, experts, batch, noise_std=std, rng=rng)
     basic = rollout(task, acts, batch, rng)
     hidden = np.array([hidden_cost(t) for t in basic])
     modes = np.array([task.demo_mode(t.obs[0]) for t in basic])

@@ -30,6 +30,7 @@ def main() -> None:
     out = ROOT / "benchmarks" / "figures"
     out.mkdir(parents=True, exist_ok=True)
     mixes = []
+    shipped_demos = {}
     print("| task | demos (modes) | basic expert C_tar | oracle C_tar | oracle steps |")
     print("|---|---|---|---|---|")
     for task in all_tasks():
@@ -66,7 +67,7 @@ def main() -> None:
         print(
             f"| {task.name} | {rep['n_demos']} ({mix}) | {basic} | {oracle} | {oc[-1]['steps']} |"
         )
-        demos = load_demos(shipped_dir(task) / "demos.npz")
+        demos = shipped_demos[task.name] = load_demos(shipped_dir(task) / "demos.npz")
         for m in modes:
             of_mode = [d for d, dm in zip(demos, rep["demo_modes"], strict=True) if dm == m]
             c_h = [hidden_cost(d) for d in of_mode]
@@ -79,11 +80,14 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for name, m, n, h0, h1, b0, b1 in mixes:
         print(f"| {name} | {m} | {n} | {h0:.2f} to {h1:.2f} | {b0:.2f} to {b1:.2f} |")
-    humanoid_upright_steps()
-    input_scaling(("hopper", "walker2d", "humanoid"))
+    if "humanoid" in shipped_demos:
+        humanoid_upright_steps(shipped_demos["humanoid"])
+    single = {k: v for k, v in shipped_demos.items() if k in ("hopper", "walker2d", "humanoid")}
+    learner_noise(single)
+    input_scaling(single)
 
 
-def humanoid_upright_steps(rollouts: int = 10) -> None:
+def humanoid_upright_steps(demos: list, rollouts: int = 10) -> None:
     """How long the humanoid's demonstrations stay upright, against zero and random actions
     (its expert is weak: this says how much it does)."""
     import numpy as np
@@ -93,16 +97,15 @@ def humanoid_upright_steps(rollouts: int = 10) -> None:
     from trainer.tasks.locomotion import humanoid_upright
 
     task = get_task("humanoid")
-    path = shipped_dir(task) / "demos.npz"
-    if not path.exists():
-        return
+    env = task.make_env()
+    low, high = env.action_space.low, env.action_space.high
+    env.close()
     rng = np.random.default_rng(0)
-    act_dim = task.make_env().action_space.shape[0]
     policies = {
-        "zero actions": lambda obs: np.zeros((len(obs), act_dim)),
-        "random actions": lambda obs: rng.uniform(-0.4, 0.4, (len(obs), act_dim)),
+        "zero actions": lambda obs: np.zeros((len(obs), len(low))),
+        "random actions": lambda obs: rng.uniform(low, high, (len(obs), len(low))),
     }
-    rows = [("demonstrations", load_demos(path))]
+    rows = [("demonstrations", demos)]
     rows += [(name, rollout(task, act, rollouts, rng)) for name, act in policies.items()]
     print()
     print("Humanoid: steps upright (torso height in (1, 2)) of 500, and basic cost:")
@@ -116,33 +119,73 @@ def humanoid_upright_steps(rollouts: int = 10) -> None:
         print(f"| {name} | {len(trajs)} | {min(up)}-{max(up)} | {spread} |")
 
 
-def input_scaling(names: tuple[str, ...], rollouts: int = 5) -> None:
-    """How far zero-action rollouts land from ``B_0`` in the cost net's input scaling (its
-    inputs are standardized by the demos' mean and std, the std floored at 1e-3)."""
+def learner_noise(shipped_demos: dict) -> None:
+    """The fresh learner's action std at the demonstrated states, with the task's settings
+    and with gSDE (the transfer tasks' default), against the demos' own noise."""
+    import numpy as np
+    import torch
+
+    from trainer.config import TransferConfig
+    from trainer.tasks import get_task
+    from trainer.transfer import Learner, pairs
+
+    print()
+    print("Learner's action std at the demos' states, before training (mean, min-max):")
+    print()
+    print("| task | demos' noise | task's learner | gSDE, log std -2.5 |")
+    print("|---|---|---|---|")
+    for name, demos in shipped_demos.items():
+        task = get_task(name)
+        config = TransferConfig.for_task(name, budget="smoke", render=False, seed=0)
+        obs = torch.as_tensor(pairs(demos).obs)
+        cells = []
+        for overrides in ((), ("policy.use_sde=true", "policy.log_std_init=-2.5")):
+            c = config.with_overrides(list(overrides))
+            learner = Learner.fresh(
+                task,
+                demos,
+                policy=c.policy,
+                irl=c.irl,
+                bc_epochs=0,
+                seed=0,
+                rng=np.random.default_rng(0),
+            )
+            with torch.no_grad():
+                std = learner.model.policy.get_distribution(obs).distribution.stddev.numpy()
+            cells.append(f"{std.mean():.2f} ({std.min():.2f}-{std.max():.2f})")
+        print(f"| {name} | {task.demo_noise_std} | {cells[0]} | {cells[1]} |")
+
+
+def input_scaling(shipped_demos: dict, rollouts: int = 5) -> None:
+    """How far zero-action rollouts land from ``B_0`` in the cost net's own input scaling
+    (``CostNet.for_data``: the demos' mean and std, the std floored)."""
     import numpy as np
 
+    from trainer.irl import CostNet
     from trainer.rollout import rollout
     from trainer.tasks import get_task
+    from trainer.transfer import pairs
 
     print()
     print("Cost-net inputs of zero-action rollouts, in demo stds:")
     print()
     print("| task | inputs | inputs beyond 10 stds | largest | 99th pct |")
     print("|---|---|---|---|---|")
-    for name in names:
+    for name, demos in shipped_demos.items():
         task = get_task(name)
-        path = shipped_dir(task) / "demos.npz"
-        if not path.exists():
-            continue
-        demos = load_demos(path)
-        x = np.concatenate([np.concatenate([d.obs[:-1], d.actions], 1) for d in demos])
-        mean, std = x.mean(0), np.maximum(x.std(0), 1e-3)
-        width = demos[0].actions.shape[1]
-        trajs = rollout(
-            task, lambda obs, w=width: np.zeros((len(obs), w)), rollouts, np.random.default_rng(0)
+        demo = pairs(demos)
+        net = CostNet.for_data(demo.obs, demo.actions, (1,))
+        width = demo.actions.shape[1]
+        zero = pairs(
+            rollout(
+                task,
+                lambda obs, w=width: np.zeros((len(obs), w)),
+                rollouts,
+                np.random.default_rng(0),
+            )
         )
-        y = np.concatenate([np.concatenate([t.obs[:-1], t.actions], 1) for t in trajs])
-        z = np.abs((y - mean) / std)
+        x = np.concatenate([zero.obs, zero.actions], axis=1)
+        z = np.abs((x - net.mean.numpy()) / net.std.numpy())
         print(
             f"| {name} | {x.shape[1]} | {int((z.max(0) > 10).sum())} | {z.max():.1f} | "
             f"{np.percentile(z, 99):.1f} |"

@@ -375,9 +375,8 @@ def _imitation_config(task_name: str, method: str, overrides: tuple[str, ...], *
 
 def _learner_settings(config) -> dict:
     """The policy and IRL settings of ``config`` as JSON stores them (tuples as lists)."""
-    return json.loads(
-        json.dumps({"policy": config.to_dict()["policy"], "irl": config.to_dict()["irl"]})
-    )
+    settings = config.to_dict()
+    return json.loads(json.dumps({"policy": settings["policy"], "irl": settings["irl"]}))
 
 
 def imitation(args: argparse.Namespace) -> None:

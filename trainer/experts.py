@@ -27,9 +27,6 @@ from trainer.types import Trajectory
 log = logging.getLogger(__name__)
 
 SHIPPED = Path(__file__).parent / "tasks" / "shipped"
-DEMO_NOISE_STD = Task.demo_noise_std
-"""Action noise of the demonstrations unless a task sets its own: about the learner's own
-(see ``record_demos``) on actions in [-1, 1]."""
 
 
 @dataclass(frozen=True)

@@ -116,7 +116,9 @@ def test_shipped_demos_walk_forward(name):
     costs = np.array([d.basic_cost for d in demos]) / task.horizon
     if name == "humanoid":
         # Its 2M-step PPO expert stays up 84-209 steps before it falls (random actions: 17-35).
-        healthy = [((d.obs[:, 0] > 1.0) & (d.obs[:, 0] < 2.0)).sum() for d in demos]
+        from trainer.tasks.locomotion import humanoid_upright
+
+        healthy = [int(humanoid_upright(d.obs).sum()) for d in demos]
         assert min(healthy) >= 80, healthy
         assert costs.mean() < -0.5, costs.mean()  # random actions: +0.05 to +0.2 a step
     else:

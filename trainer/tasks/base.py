@@ -123,6 +123,13 @@ class Task:
         return self.target_cost(obs, actions) - self.basic_cost(obs, actions)
 
 
+def gaussian_exploration(noise_std: float) -> tuple[str, ...]:
+    """``learner_overrides`` for plain Gaussian exploration of std ``noise_std`` instead of
+    gSDE: with the demos' own ``demo_noise_std``, D's ``pi(a | s)`` rates a demonstrated
+    action by the same noise that made it."""
+    return ("policy.use_sde=false", f"policy.log_std_init={np.log(noise_std):.4f}")
+
+
 class NoReward(gym.Wrapper):
     """Reward 0 and an empty info, for environments whose own reward or info carries a cost
     (gymnasium's locomotion tasks: the forward velocity) that the learner must not see."""

@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
 
-from trainer.tasks.base import NoReward, PPOSettings, Task, register
+from trainer.tasks.base import NoReward, PPOSettings, Task, gaussian_exploration, register
 
 HORIZON = 200
 """10 s at dt = 0.05 (frame skip 5 of 0.01 s): long enough to see which way the cheetah
@@ -110,7 +110,7 @@ TASK = register(
         # differ in where they go, by direction. Measured, 3 seeds (RESULTS.md, "HalfCheetah
         # with a learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against
         # gSDE's -0.12 +- 0.07.
-        learner_overrides=("policy.use_sde=false", "policy.log_std_init=-1.204"),
+        learner_overrides=gaussian_exploration(Task.demo_noise_std),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 314 to 437, backward -904
         # to -578 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with T = 100,

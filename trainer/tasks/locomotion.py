@@ -27,7 +27,7 @@ from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
 from gymnasium.envs.mujoco.humanoid_v5 import HumanoidEnv
 from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 
-from trainer.tasks.base import NoReward, PPOSettings, Task, register
+from trainer.tasks.base import NoReward, PPOSettings, Task, gaussian_exploration, register
 
 HORIZON = 500
 """4 s at dt = 0.008 (frame skip 4 of 0.002 s): several hops or strides, at half the cost
@@ -144,8 +144,7 @@ def _register(name: str, description: str, make_env, cost, **fields) -> Task:
     direction they run); the reacher and the ant keep gSDE, whose candidates must differ in
     where they go.
     """
-    noise = fields.get("demo_noise_std", Task.demo_noise_std)
-    explore = ("policy.use_sde=false", f"policy.log_std_init={np.log(noise):.4f}")
+    explore = gaussian_exploration(fields.get("demo_noise_std", Task.demo_noise_std))
     return register(
         Task(
             name=name,
