@@ -23,7 +23,9 @@ PNG plot in ``benchmarks/figures/``.
   Winnow's transfer tasks: Winnow's adversarial IRL (``D = exp(-c) / (exp(-c) + pi)``) against
   GAIL on the same code path (``irl.discriminator=gail``: a plain classifier, reward
   ``-log(1 - D)``) and against the PPO experts that made ``B_0``; same demos, same PPO and
-  discriminator settings and environment steps, no behaviour-cloning warm start for either.
+  discriminator settings and environment steps, from scratch by default; with
+  ``--bc-epochs N`` both start from the same behaviour-cloning fit of ``B_0`` (as Winnow's
+  transfer does), and the table and plot show that fit alone next to them.
 """
 
 from __future__ import annotations
@@ -327,9 +329,15 @@ def sloppy_plot(task_name: str, summaries: dict) -> Path:
 
 
 def _imitation(
-    task_name: str, method: str, seed: int, steps: int, overrides: tuple[str, ...] = ()
+    task_name: str,
+    method: str,
+    seed: int,
+    steps: int,
+    overrides: tuple[str, ...] = (),
+    bc_epochs: int = 0,
 ) -> dict:
-    """Adversarial imitation of ``B_0`` from scratch; the basic cost reached."""
+    """Adversarial imitation of ``B_0``, from scratch or after ``bc_epochs`` of behaviour
+    cloning on it (the same fit for both methods of a seed); the basic cost reached."""
 
     import torch
 
@@ -344,10 +352,13 @@ def _imitation(
     rng = np.random.default_rng([seed, 7])
     t0 = time.perf_counter()
     learner = Learner.fresh(
-        task, demos, policy=config.policy, irl=irl, bc_epochs=0, seed=seed, rng=rng
+        task, demos, policy=config.policy, irl=irl, bc_epochs=bc_epochs, seed=seed, rng=rng
     )
+    # The BC fit's own cost, before the adversarial phase.
+    warm = evaluate(task, learner, 50, np.random.default_rng([seed, 8])) if bc_epochs else None
     stats = train_policy(learner, demos, steps=steps, irl=irl, rng=rng)
     evaluation = evaluate(task, learner, 50, rng)
+    extra = {"bc_epochs": bc_epochs, "bc_basic_cost": warm.basic_cost} if warm else {}
     return {
         "task": task_name,
         "method": method,
@@ -359,6 +370,7 @@ def _imitation(
         "discriminator_accuracy": stats.discriminator_accuracy,
         "demo_basic_cost": float(np.mean([d.basic_cost for d in demos])),
         "config": _learner_settings(config),
+        **extra,
     }
 
 
@@ -392,34 +404,59 @@ def imitation(args: argparse.Namespace) -> None:
     rows, wins = [], 0
     fig, axes = plt.subplots(1, len(args.tasks), figsize=(4 * len(args.tasks), 3.6), dpi=100)
     axes = np.atleast_1d(axes)
+    make = functools.partial(_imitation, overrides=tuple(args.set), bc_epochs=args.bc_epochs)
     for ax, task_name in zip(axes, args.tasks, strict=True):
         task = get_task(task_name)
         steps = args.steps or task.expert_ppo.total_timesteps
         jobs = [(m, s) for m in ("airl", "gail") for s in args.seeds]
-        make = functools.partial(_imitation, overrides=tuple(args.set))
 
         def expect(method, task_name=task_name):
             return _learner_settings(_imitation_config(task_name, method, tuple(args.set)))
 
-        one = functools.partial(cached_run, make, task_name, steps, out, expect=expect)
+        def one(job, task_name=task_name, steps=steps, expect=expect):
+            run = cached_run(make, task_name, steps, out, job, expect=expect)
+            if run.get("bc_epochs", 0) != args.bc_epochs:
+                raise SystemExit(
+                    f"{out}/{task_name}-{job[0]}-seed{job[1]}.json was made with "
+                    f"{run.get('bc_epochs', 0)} BC epochs, not {args.bc_epochs}: use another --out"
+                )
+            return run
+
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         ref = json.loads((shipped_dir(task) / "experts.json").read_text())
         random_cost = transfer_bench.random_policy_cost(task_name, basic=True)
         expert = runs[0]["demo_basic_cost"]
+
+        def score(costs, random_cost=random_cost, expert=expert):
+            # 1 = the demonstrations' cost, 0 = a random policy's (both on the basic task)
+            return (random_cost - costs) / (random_cost - expert)
+
         means = {}
         for i, method in enumerate(("airl", "gail")):
             costs = np.array([r["basic_cost"] for r in runs if r["method"] == method])
             noisy = np.array([r["basic_cost_stochastic"] for r in runs if r["method"] == method])
-            # 1 = the demonstrations' cost, 0 = a random policy's (both on the basic task)
-            score = (random_cost - costs) / (random_cost - expert)
-            means[method] = score.mean()
-            ax.bar(i, score.mean(), yerr=score.std(), color=f"C{i}", capsize=4)
-            ax.plot(np.full(len(score), i), score, "k.", alpha=0.6)
+            scores = score(costs)
+            means[method] = scores.mean()
+            ax.bar(i, scores.mean(), yerr=scores.std(), color=f"C{i}", capsize=4)
+            ax.plot(np.full(len(scores), i), scores, "k.", alpha=0.6)
             rows.append(
                 f"| {task_name} | {'Winnow IRL' if method == 'airl' else 'GAIL'} | {steps} | "
                 f"{costs.mean():.2f} +- {costs.std():.2f} | {noisy.mean():.2f} | "
-                f"{score.mean():.2f} +- {score.std():.2f} |"
+                f"{scores.mean():.2f} +- {scores.std():.2f} |"
+            )
+        labels = ["Winnow IRL", "GAIL"]
+        if args.bc_epochs:
+            # Both methods of a seed start from the same fit; its cost is read from Winnow's run.
+            costs = np.array([r["bc_basic_cost"] for r in runs if r["method"] == "airl"])
+            scores = score(costs)
+            ax.bar(2, scores.mean(), yerr=scores.std(), color="C7", capsize=4)
+            ax.plot(np.full(len(scores), 2), scores, "k.", alpha=0.6)
+            labels.append("BC alone")
+            rows.append(
+                f"| {task_name} | BC alone ({args.bc_epochs} epochs, the warm start) | 0 | "
+                f"{costs.mean():.2f} +- {costs.std():.2f} | | "
+                f"{scores.mean():.2f} +- {scores.std():.2f} |"
             )
         rows.append(
             f"| {task_name} | PPO experts (the demos, noisy actions) | "
@@ -428,26 +465,36 @@ def imitation(args: argparse.Namespace) -> None:
         )
         rows.append(f"| {task_name} | random policy | | {random_cost:.2f} | | 0 |")
         wins += means["airl"] >= means["gail"] - 0.02
-        ax.set_xticks([0, 1], ["Winnow IRL", "GAIL"])
+        ax.set_xticks(range(len(labels)), labels)
         ax.axhline(1.0, color="green", ls="--", lw=0.8)
-        ax.set_title(f"{task_name}\n{steps} steps, {len(args.seeds)} seeds", fontsize=9)
+        warm = f", BC warm start ({args.bc_epochs} epochs)" if args.bc_epochs else ""
+        ax.set_title(f"{task_name}\n{steps} steps, {len(args.seeds)} seeds{warm}", fontsize=9)
         ax.set_ylabel("imitation score (1 = demos, 0 = random)")
         ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
-    png = save_figure(fig, f"paper_imitation_{'-'.join(t.split('-')[0] for t in args.tasks)}.png")
+    name = "-".join(t.split("-")[0] for t in args.tasks) + ("-bc" if args.bc_epochs else "")
+    png = save_figure(fig, f"paper_imitation_{name}.png")
     print(f"## Paper: distribution learning ({stamp()}, {time.perf_counter() - t0:.0f} s)")
     print()
     steps_flag = f" --steps {args.steps}" if args.steps else ""
     steps_flag += "".join(f" --set {item}" for item in args.set)
     if args.seeds != [0, 1, 2]:
         steps_flag += " --seeds " + " ".join(str(seed) for seed in args.seeds)
+    if args.bc_epochs:
+        steps_flag += f" --bc-epochs {args.bc_epochs}"
     if args.out != OUT:
         steps_flag += f" --out {args.out}"
     print(f"    python benchmarks/paper.py imitation --tasks {' '.join(args.tasks)}{steps_flag}")
     print()
+    start = (
+        f"after {args.bc_epochs} epochs of behaviour cloning on it (the same fit for both "
+        f"methods of a seed)"
+        if args.bc_epochs
+        else "from scratch (no BC warm start)"
+    )
     print(
         f"Basic-task cost of the deterministic policy after adversarial imitation of `B_0` "
-        f"from scratch (no BC warm start), 50 evaluation rollouts, {len(args.seeds)} seeds. "
+        f"{start}, 50 evaluation rollouts, {len(args.seeds)} seeds. "
         f"Winnow's IRL matches or beats GAIL (within 0.02 of score) on {wins} of "
         f"{len(args.tasks)} tasks."
     )
@@ -507,6 +554,13 @@ def main() -> None:
         action="append",
         default=[],
         help="learner setting for both methods, e.g. irl.state_only=true (use a new --out)",
+    )
+    fig.add_argument(
+        "--bc-epochs",
+        type=int,
+        default=0,
+        help="behaviour-cloning epochs on B_0 before the adversarial phase (default 0: from "
+        "scratch; use a new --out)",
     )
     fig = sub.add_parser("sloppy", parents=[common])
     fig.add_argument("--task", default="mountaincar-two-peaks")

@@ -1,0 +1,71 @@
+"""``benchmarks/paper.py imitation``: its cache refuses runs made otherwise, and its BC warm
+start is reported next to the two methods (tiny budgets on mountaincar)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def paper():
+    spec = importlib.util.spec_from_file_location("paper_bench", ROOT / "benchmarks" / "paper.py")
+    module = importlib.util.module_from_spec(spec)
+    path = list(sys.path)
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        # paper.py puts benchmarks/ first on the path, where server.py would shadow the package.
+        sys.path[:] = path
+    return module
+
+
+def _run(paper, monkeypatch, out: Path, *flags: str) -> None:
+    monkeypatch.setattr(paper, "FIGURES", out / "figures")
+    argv = ["paper.py", "imitation", "--tasks", "mountaincar-two-peaks", "--steps", "2048"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--seeds", "0", "--parallel", "1", *flags])
+    paper.main()
+
+
+def test_cached_run_refuses_another_step_count_or_other_settings(paper, tmp_path):
+    calls = []
+
+    def make(task, method, seed, steps):
+        calls.append((task, method, seed, steps))
+        return {"steps": steps, "config": {"lr": 1}}
+
+    run = paper.cached_run(make, "t", 10, tmp_path, ("airl", 0), expect=lambda m: {"lr": 1})
+    assert run["steps"] == 10
+    assert paper.cached_run(make, "t", 10, tmp_path, ("airl", 0)) == run
+    assert len(calls) == 1  # the second call read the cache
+    with pytest.raises(SystemExit, match="holds a run of 10 steps, not 20"):
+        paper.cached_run(make, "t", 20, tmp_path, ("airl", 0))
+    with pytest.raises(SystemExit, match="other learner settings"):
+        paper.cached_run(make, "t", 10, tmp_path, ("airl", 0), expect=lambda m: {"lr": 2})
+
+
+def test_bc_warm_start_is_reported_and_its_cache_kept_apart(paper, tmp_path, monkeypatch, capsys):
+    _run(paper, monkeypatch, tmp_path, "--bc-epochs", "2", "--out", str(tmp_path))
+    report = capsys.readouterr().out
+    assert "--bc-epochs 2" in report
+    assert "after 2 epochs of behaviour cloning" in report
+    assert "| mountaincar-two-peaks | BC alone (2 epochs, the warm start) | 0 |" in report
+    assert (tmp_path / "figures" / "paper_imitation_mountaincar-bc.png").stat().st_size > 0
+    runs = {
+        method: json.loads(
+            (tmp_path / "imitation" / f"mountaincar-two-peaks-{method}-seed0.json").read_text()
+        )
+        for method in ("airl", "gail")
+    }
+    # Both methods of a seed start from the same behaviour-cloning fit.
+    assert runs["airl"]["bc_epochs"] == runs["gail"]["bc_epochs"] == 2
+    assert runs["airl"]["bc_basic_cost"] == runs["gail"]["bc_basic_cost"]
+    # A run from scratch must not reuse the warm-started runs.
+    with pytest.raises(SystemExit, match="made with 2 BC epochs, not 0"):
+        _run(paper, monkeypatch, tmp_path, "--out", str(tmp_path))
