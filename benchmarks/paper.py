@@ -54,6 +54,7 @@ from trainer.tasks import get_task  # noqa: E402
 
 log = logging.getLogger("benchmarks.paper")
 OUT = ROOT / "benchmarks" / "out" / "paper"
+TRANSFER_OUT = ROOT / "benchmarks" / "out" / "transfer"
 FIGURES = ROOT / "benchmarks" / "figures"
 TEACHERS = {
     "perfect": [],
@@ -167,6 +168,10 @@ def baselines(args: argparse.Namespace) -> None:
     steps = f" --steps {args.steps}" if args.steps else ""
     seeds = " ".join(map(str, args.seeds))
     tasks = " ".join(args.tasks)
+    if args.out != OUT:
+        steps += f" --out {args.out}"
+    if args.transfer_out != TRANSFER_OUT:
+        steps += f" --transfer-out {args.transfer_out}"
     print(f"    python benchmarks/paper.py baselines --tasks {tasks} --seeds {seeds}{steps}")
     print()
     print("\n\n".join(sections))
@@ -538,7 +543,7 @@ def main() -> None:
     common.add_argument(
         "--transfer-out",
         type=Path,
-        default=ROOT / "benchmarks" / "out" / "transfer",
+        default=TRANSFER_OUT,
         help="runs of the transfer figure (read by baselines)",
     )
     fig = sub.add_parser("transfer", parents=[common], help=transfer.__doc__)
