@@ -85,6 +85,9 @@ def main() -> None:
     single = {k: v for k, v in shipped_demos.items() if k in ("hopper", "walker2d", "humanoid")}
     learner_noise(single)
     input_scaling(single)
+    discriminator_at_start(
+        {k: v for k, v in shipped_demos.items() if k in ("reacher-two-targets", *single)}
+    )
 
 
 def humanoid_upright_steps(demos: list, rollouts: int = 10) -> None:
@@ -190,6 +193,58 @@ def input_scaling(shipped_demos: dict, rollouts: int = 5) -> None:
             f"| {name} | {x.shape[1]} | {int((z.max(0) > 10).sum())} | {z.max():.1f} | "
             f"{np.percentile(z, 99):.1f} |"
         )
+
+
+def discriminator_at_start(shipped_demos: dict, rollouts: int = 8, bc_epochs: int = 300) -> None:
+    """Winnow's D before its cost has learned anything (``c = 0``): its logit is then
+    ``-log pi(a | s)`` alone, on the demos' pairs and on the learner's own samples, for a
+    fresh learner and for one warm-started by behaviour cloning (the default budget's
+    epochs). Where this already separates the two, BCE gives the cost net almost no
+    gradient: the weights ``sigmoid(-logit)`` on demos and ``sigmoid(logit)`` on samples."""
+    import numpy as np
+    import torch
+
+    from trainer.config import TransferConfig
+    from trainer.policy import log_prob_fn
+    from trainer.rollout import rollout, sb3_actor
+    from trainer.tasks import get_task
+    from trainer.transfer import Learner, pairs
+
+    print()
+    print(
+        "Winnow's D with c = 0 (logit -log pi): mean log pi of the demos' pairs and of the "
+        f"learner's own samples ({rollouts} rollouts), D's accuracy and mean BCE gradient weight:"
+    )
+    print()
+    print("| task | learner | log pi, demos | log pi, own samples | accuracy | gradient weight |")
+    print("|---|---|---|---|---|---|")
+    for name, demos in shipped_demos.items():
+        task = get_task(name)
+        config = TransferConfig.for_task(name, budget="default", render=False, seed=0)
+        demo = pairs(demos)
+        for epochs in (0, bc_epochs):
+            learner = Learner.fresh(
+                task,
+                demos,
+                policy=config.policy,
+                irl=config.irl,
+                bc_epochs=epochs,
+                seed=0,
+                rng=np.random.default_rng(0),
+            )
+            actor = sb3_actor(learner.model.policy, deterministic=False, batch=rollouts)
+            own = pairs(rollout(task, actor, rollouts, np.random.default_rng(1)))
+            log_prob = log_prob_fn(learner.model)
+            with torch.no_grad():
+                logit_e = -log_prob(torch.as_tensor(demo.obs), torch.as_tensor(demo.actions))
+                logit_p = -log_prob(torch.as_tensor(own.obs), torch.as_tensor(own.actions))
+            accuracy = ((logit_e > 0).float().mean() + (logit_p < 0).float().mean()) / 2
+            weight = (torch.sigmoid(-logit_e).mean() + torch.sigmoid(logit_p).mean()) / 2
+            start = f"BC, {epochs} epochs" if epochs else "fresh"
+            print(
+                f"| {name} | {start} | {-logit_e.mean():.1f} | {-logit_p.mean():.1f} | "
+                f"{accuracy:.2f} | {weight:.2g} |"
+            )
 
 
 if __name__ == "__main__":
