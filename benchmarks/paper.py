@@ -406,7 +406,7 @@ def imitation(args: argparse.Namespace) -> None:
 
     t0 = time.perf_counter()
     out = args.out / "imitation"
-    rows, wins = [], 0
+    rows, wins, wins_noisy = [], 0, 0
     fig, axes = plt.subplots(1, len(args.tasks), figsize=(4 * len(args.tasks), 3.6), dpi=100)
     axes = np.atleast_1d(axes)
     make = functools.partial(_imitation, overrides=tuple(args.set), bc_epochs=args.bc_epochs)
@@ -437,18 +437,19 @@ def imitation(args: argparse.Namespace) -> None:
             # 1 = the demonstrations' cost, 0 = a random policy's (both on the basic task)
             return (random_cost - costs) / (random_cost - expert)
 
-        means = {}
+        means, means_noisy = {}, {}
         for i, method in enumerate(("airl", "gail")):
             costs = np.array([r["basic_cost"] for r in runs if r["method"] == method])
             noisy = np.array([r["basic_cost_stochastic"] for r in runs if r["method"] == method])
-            scores = score(costs)
-            means[method] = scores.mean()
+            scores, noisy_scores = score(costs), score(noisy)
+            means[method], means_noisy[method] = scores.mean(), noisy_scores.mean()
             ax.bar(i, scores.mean(), yerr=scores.std(), color=f"C{i}", capsize=4)
             ax.plot(np.full(len(scores), i), scores, "k.", alpha=0.6)
             rows.append(
                 f"| {task_name} | {'Winnow IRL' if method == 'airl' else 'GAIL'} | {steps} | "
                 f"{costs.mean():.2f} +- {costs.std():.2f} | {noisy.mean():.2f} | "
-                f"{scores.mean():.2f} +- {scores.std():.2f} |"
+                f"{scores.mean():.2f} +- {scores.std():.2f} | "
+                f"{noisy_scores.mean():.2f} +- {noisy_scores.std():.2f} |"
             )
         labels = ["Winnow IRL", "GAIL"]
         if args.bc_epochs:
@@ -461,15 +462,16 @@ def imitation(args: argparse.Namespace) -> None:
             rows.append(
                 f"| {task_name} | BC alone ({args.bc_epochs} epochs, the warm start) | 0 | "
                 f"{costs.mean():.2f} +- {costs.std():.2f} | | "
-                f"{scores.mean():.2f} +- {scores.std():.2f} |"
+                f"{scores.mean():.2f} +- {scores.std():.2f} | |"
             )
         rows.append(
             f"| {task_name} | PPO experts (the demos, noisy actions) | "
             f"{ref.get('expert_timesteps', task.expert_ppo.total_timesteps)} per mode | "
-            f"{expert:.2f} | | 1 |"
+            f"{expert:.2f} | | 1 | 1 |"
         )
-        rows.append(f"| {task_name} | random policy | | {random_cost:.2f} | | 0 |")
+        rows.append(f"| {task_name} | random policy | | {random_cost:.2f} | | 0 | 0 |")
         wins += means["airl"] >= means["gail"] - 0.02
+        wins_noisy += means_noisy["airl"] >= means_noisy["gail"] - 0.02
         ax.set_xticks(range(len(labels)), labels)
         ax.axhline(1.0, color="green", ls="--", lw=0.8)
         warm = f", BC warm start ({args.bc_epochs} epochs)" if args.bc_epochs else ""
@@ -501,11 +503,15 @@ def imitation(args: argparse.Namespace) -> None:
         f"Basic-task cost of the deterministic policy after adversarial imitation of `B_0` "
         f"{start}, 50 evaluation rollouts, {len(args.seeds)} seeds. "
         f"Winnow's IRL matches or beats GAIL (within 0.02 of score) on {wins} of "
-        f"{len(args.tasks)} tasks."
+        f"{len(args.tasks)} tasks; by the stochastic policy's score (its own noise, as the "
+        f"demos carry theirs), on {wins_noisy}."
     )
     print()
-    print("| task | method | env steps | basic cost | stochastic | score (1 = demos) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| task | method | env steps | basic cost | stochastic | score (1 = demos) | "
+        "stochastic score |"
+    )
+    print("|---|---|---|---|---|---|---|")
     print("\n".join(rows))
     print()
     print(f"![distribution learning](figures/{png.name})")
