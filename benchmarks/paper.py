@@ -361,7 +361,14 @@ def _imitation(
     )
     # The BC fit's own cost, before the adversarial phase.
     warm = evaluate(task, learner, 50, np.random.default_rng([seed, 8])) if bc_epochs else None
-    stats = train_policy(learner, demos, steps=steps, irl=irl, rng=rng)
+    stats = train_policy(
+        learner,
+        demos,
+        steps=steps,
+        irl=irl,
+        rng=rng,
+        value_warmup_rounds=config.policy.value_warmup_rounds,
+    )
     evaluation = evaluate(task, learner, 50, rng)
     extra = {"bc_epochs": bc_epochs, "bc_basic_cost": warm.basic_cost} if warm else {}
     return {
