@@ -279,7 +279,12 @@ def sloppy(args: argparse.Namespace) -> None:
     }
     print(f"## Paper: sloppy teachers, {args.task} ({stamp()}, {time.perf_counter() - t0:.0f} s)")
     print()
-    print(f"    python benchmarks/paper.py sloppy --task {args.task} --budget {args.budget}")
+    out_flag = f" --out {args.out}" if args.out != OUT else ""
+    extra = f" -- {' '.join(args.extra)}" if args.extra else ""
+    print(
+        f"    python benchmarks/paper.py sloppy --task {args.task} --budget {args.budget}"
+        f"{out_flag}{extra}"
+    )
     print()
     print(
         f"Transfer score per episode (1 = oracle, 0 = basic expert), mean +- std over "
