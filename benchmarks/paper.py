@@ -255,6 +255,8 @@ def baselines_section(
 
 
 def sloppy(args: argparse.Namespace) -> None:
+    from trainer.experts import shipped_dir
+
     t0 = time.perf_counter()
     task = get_task(args.task)
     teachers = dict(TEACHERS)
@@ -308,6 +310,17 @@ def sloppy(args: argparse.Namespace) -> None:
     png = sloppy_plot(args.task, summaries)
     print()
     print(f"![sloppy teachers](figures/{png.name})")
+    print()
+    print("Per seed, transfer score by episode (a run that stopped early ends where it stopped):")
+    print()
+    print("| teacher | seed | score per episode |")
+    print("|---|---|---|")
+    ref = json.loads((shipped_dir(task) / "experts.json").read_text())
+    basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
+    for (name, seed), (_, episodes) in zip(jobs, results, strict=True):
+        costs = np.array([e["evaluation"]["target_cost"] for e in episodes])
+        scores = " ".join(f"{v:.2f}" for v in (basic - costs) / (basic - oracle))
+        print(f"| {name} | {seed} | {scores} |")
 
 
 def sloppy_plot(task_name: str, summaries: dict) -> Path:
