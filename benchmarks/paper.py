@@ -431,7 +431,7 @@ def imitation(args: argparse.Namespace) -> None:
 
     t0 = time.perf_counter()
     out = args.out / "imitation"
-    rows, wins, wins_noisy = [], 0, 0
+    rows, wins, wins_noisy, per_seed = [], 0, 0, []
     fig, axes = plt.subplots(1, len(args.tasks), figsize=(4 * len(args.tasks), 3.6), dpi=100)
     axes = np.atleast_1d(axes)
     make = functools.partial(_imitation, overrides=tuple(args.set), bc_epochs=args.bc_epochs)
@@ -476,6 +476,13 @@ def imitation(args: argparse.Namespace) -> None:
                 f"{scores.mean():.2f} +- {scores.std():.2f} | "
                 f"{noisy_scores.mean():.2f} +- {noisy_scores.std():.2f} |"
             )
+        for method in ("airl", "gail"):
+            of = sorted((r for r in runs if r["method"] == method), key=lambda r: r["seed"])
+            cells = [f"{r['basic_cost']:.1f} ({r['basic_cost_stochastic']:.1f})" for r in of]
+            per_seed.append((task_name, "Winnow IRL" if method == "airl" else "GAIL", cells))
+        if args.bc_epochs:
+            of = sorted((r for r in runs if r["method"] == "airl"), key=lambda r: r["seed"])
+            per_seed.append((task_name, "BC alone", [f"{r['bc_basic_cost']:.1f}" for r in of]))
         labels = ["Winnow IRL", "GAIL"]
         if args.bc_epochs:
             # Both methods of a seed start from the same fit; its cost is read from Winnow's run.
@@ -540,6 +547,13 @@ def imitation(args: argparse.Namespace) -> None:
     print("\n".join(rows))
     print()
     print(f"![distribution learning](figures/{png.name})")
+    print()
+    print("Per seed, basic cost of the deterministic policy (stochastic in brackets):")
+    print()
+    print("| task | method | " + " | ".join(f"seed {seed}" for seed in args.seeds) + " |")
+    print("|---|---|" + "---|" * len(args.seeds))
+    for task_name, method, cells in per_seed:
+        print(f"| {task_name} | {method} | " + " | ".join(cells) + " |")
 
 
 # -- transfer ----------------------------------------------------------------------------
