@@ -122,15 +122,31 @@ def humanoid_upright_steps(demos: list, rollouts: int = 10) -> None:
         print(f"| {name} | {len(trajs)} | {min(up)}-{max(up)} | {spread} |")
 
 
+def _fresh_learner(task, demos: list, config, *, bc_epochs: int = 0):
+    """A learner of ``config``'s settings on ``demos``, seed 0 (the tables' one learner)."""
+    import numpy as np
+
+    from trainer.transfer import Learner
+
+    return Learner.fresh(
+        task,
+        demos,
+        policy=config.policy,
+        irl=config.irl,
+        bc_epochs=bc_epochs,
+        seed=0,
+        rng=np.random.default_rng(0),
+    )
+
+
 def learner_noise(shipped_demos: dict) -> None:
     """The fresh learner's action std at the demonstrated states, with the task's settings
     and with gSDE (the transfer tasks' default), against the demos' own noise."""
-    import numpy as np
     import torch
 
     from trainer.config import TransferConfig
     from trainer.tasks import get_task
-    from trainer.transfer import Learner, pairs
+    from trainer.transfer import pairs
 
     print()
     print("Learner's action std at the demos' states, before training (mean, min-max):")
@@ -143,16 +159,7 @@ def learner_noise(shipped_demos: dict) -> None:
         obs = torch.as_tensor(pairs(demos).obs)
         cells = []
         for overrides in ((), ("policy.use_sde=true", "policy.log_std_init=-2.5")):
-            c = config.with_overrides(list(overrides))
-            learner = Learner.fresh(
-                task,
-                demos,
-                policy=c.policy,
-                irl=c.irl,
-                bc_epochs=0,
-                seed=0,
-                rng=np.random.default_rng(0),
-            )
+            learner = _fresh_learner(task, demos, config.with_overrides(list(overrides)))
             with torch.no_grad():
                 std = learner.model.policy.get_distribution(obs).distribution.stddev.numpy()
             cells.append(f"{std.mean():.2f} ({std.min():.2f}-{std.max():.2f})")
@@ -208,7 +215,7 @@ def discriminator_at_start(shipped_demos: dict, rollouts: int = 8, bc_epochs: in
     from trainer.policy import log_prob_fn
     from trainer.rollout import rollout, sb3_actor
     from trainer.tasks import get_task
-    from trainer.transfer import Learner, pairs
+    from trainer.transfer import pairs
 
     print()
     print(
@@ -223,15 +230,7 @@ def discriminator_at_start(shipped_demos: dict, rollouts: int = 8, bc_epochs: in
         config = TransferConfig.for_task(name, budget="default", render=False, seed=0)
         demo = pairs(demos)
         for epochs in (0, bc_epochs):
-            learner = Learner.fresh(
-                task,
-                demos,
-                policy=config.policy,
-                irl=config.irl,
-                bc_epochs=epochs,
-                seed=0,
-                rng=np.random.default_rng(0),
-            )
+            learner = _fresh_learner(task, demos, config, bc_epochs=epochs)
             actor = sb3_actor(learner.model.policy, deterministic=False, batch=rollouts)
             own = pairs(rollout(task, actor, rollouts, np.random.default_rng(1)))
             log_prob = log_prob_fn(learner.model)
