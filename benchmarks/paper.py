@@ -97,9 +97,23 @@ def cached_run(
         raise SystemExit(
             f"{path} holds a run of {result['steps']} steps, not {steps}: use another --out"
         )
-    if expect is not None and "config" in result and result["config"] != expect(method):
+    recorded = result.get("config")
+    if expect and recorded and _used_settings(recorded) != _used_settings(expect(method)):
         raise SystemExit(f"{path} was made with other learner settings: use another --out")
     return result
+
+
+GAIL_IGNORES = ("entropy_weight",)
+"""IRL settings that GAIL's D and reward never read (``trainer.irl.policy_reward``)."""
+
+
+def _used_settings(config: dict) -> dict:
+    """``config`` without the settings its method does not use, so that a GAIL run is not
+    refused over, say, the weight of Winnow's ``-log pi`` reward term."""
+    irl = config.get("irl", {})
+    if irl.get("discriminator") != "gail":
+        return config
+    return {**config, "irl": {k: v for k, v in irl.items() if k not in GAIL_IGNORES}}
 
 
 def save_figure(fig, name: str) -> Path:

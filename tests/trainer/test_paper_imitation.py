@@ -50,6 +50,33 @@ def test_cached_run_refuses_another_step_count_or_other_settings(paper, tmp_path
         paper.cached_run(make, "t", 10, tmp_path, ("airl", 0), expect=lambda m: {"lr": 2})
 
 
+def test_cached_gail_run_is_kept_over_a_setting_gail_does_not_read(paper, tmp_path):
+    def settings(method, weight):
+        return {"policy": {}, "irl": {"discriminator": method, "entropy_weight": weight}}
+
+    def make(task, method, seed, steps):
+        return {"steps": steps, "config": settings(method, 1.0)}
+
+    for method in ("gail", "airl"):
+        paper.cached_run(make, "t", 10, tmp_path, (method, 0), expect=lambda m: settings(m, 1.0))
+    # GAIL's reward never reads the weight of Winnow's -log pi term; Winnow's does.
+    kept = paper.cached_run(make, "t", 10, tmp_path, ("gail", 0), lambda m: settings(m, 0.0))
+    assert kept["config"]["irl"]["entropy_weight"] == 1.0
+    with pytest.raises(SystemExit, match="other learner settings"):
+        paper.cached_run(make, "t", 10, tmp_path, ("airl", 0), expect=lambda m: settings(m, 0.0))
+
+
+def test_locomotion_learners_drop_the_log_pi_reward_term():
+    from trainer.config import TransferConfig
+
+    for name in ("hopper", "walker2d", "humanoid"):
+        config = TransferConfig.for_task(name, budget="default", render=False)
+        assert config.irl.entropy_weight == 0.0
+        assert not config.policy.use_sde and not config.policy.learn_std
+    # The transfer tasks keep the paper's reward.
+    assert TransferConfig.for_task("reacher-two-targets", budget="default").irl.entropy_weight == 1
+
+
 def test_bc_warm_start_is_reported_and_its_cache_kept_apart(paper, tmp_path, monkeypatch, capsys):
     _run(paper, monkeypatch, tmp_path, "--bc-epochs", "2", "--out", str(tmp_path))
     report = capsys.readouterr().out
