@@ -66,15 +66,17 @@ def test_cached_gail_run_is_kept_over_a_setting_gail_does_not_read(paper, tmp_pa
         paper.cached_run(make, "t", 10, tmp_path, ("airl", 0), expect=lambda m: settings(m, 0.0))
 
 
-def test_locomotion_learners_drop_the_log_pi_reward_term():
+def test_fixed_std_learners_drop_the_log_pi_reward_term():
     from trainer.config import TransferConfig
 
-    for name in ("hopper", "walker2d", "humanoid"):
+    for name in ("hopper", "walker2d", "humanoid", "halfcheetah-backward"):
         config = TransferConfig.for_task(name, budget="default", render=False)
         assert config.irl.entropy_weight == 0.0
         assert not config.policy.use_sde and not config.policy.learn_std
-    # The transfer tasks keep the paper's reward.
-    assert TransferConfig.for_task("reacher-two-targets", budget="default").irl.entropy_weight == 1
+    # The gSDE learners (whose std follows the state) keep the paper's reward.
+    for name in ("reacher-two-targets", "ant-direction", "mountaincar-two-peaks"):
+        config = TransferConfig.for_task(name, budget="default", render=False)
+        assert config.policy.use_sde and config.irl.entropy_weight == 1.0
 
 
 def test_bc_warm_start_is_reported_and_its_cache_kept_apart(paper, tmp_path, monkeypatch, capsys):

@@ -126,8 +126,23 @@ class Task:
 def gaussian_exploration(noise_std: float) -> tuple[str, ...]:
     """``learner_overrides`` for plain Gaussian exploration of std ``noise_std`` instead of
     gSDE: with the demos' own ``demo_noise_std``, D's ``pi(a | s)`` rates a demonstrated
-    action by the same noise that made it."""
-    return ("policy.use_sde=false", f"policy.log_std_init={np.log(noise_std):.4f}")
+    action by the same noise that made it.
+
+    The policy's reward is then ``-c`` without the paper's ``-log pi`` term
+    (``irl.entropy_weight=0``; D keeps its ``pi``). With a fixed std and a horizon that never
+    ends early (every Winnow task's), ``-log pi(a | s) = |z|^2 / 2`` plus a constant, with
+    ``z ~ N(0, I)`` the sampled noise, whatever the policy does: the term has the same mean
+    under every policy and only adds variance to PPO's advantages (a std of ``sqrt(d / 2)``
+    per step in ``d`` action dimensions). Under gSDE the std follows the state, and the term
+    carries a signal. Measured, 3 seeds (benchmarks/RESULTS.md): HalfCheetah transfer 0.54
+    against 0.45 at episode 10; imitation from scratch, Humanoid 0.33 against 0.03, Walker2d
+    1.05 against 0.93, Hopper 1.11 against 1.24.
+    """
+    return (
+        "policy.use_sde=false",
+        f"policy.log_std_init={np.log(noise_std):.4f}",
+        "irl.entropy_weight=0",
+    )
 
 
 class NoReward(gym.Wrapper):

@@ -109,7 +109,8 @@ TASK = register(
         # then rates B_0's actions by the noise that made them, and the candidates still
         # differ in where they go, by direction. Measured, 3 seeds (RESULTS.md, "HalfCheetah
         # with a learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against
-        # gSDE's -0.12 +- 0.07.
+        # gSDE's -0.12 +- 0.07. Without the -log pi reward term that such a learner drops
+        # (gaussian_exploration), 0.54 +- 0.01 ("HalfCheetah without the -log pi term").
         learner_overrides=gaussian_exploration(Task.demo_noise_std),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 314 to 437, backward -904

@@ -142,20 +142,9 @@ def _register(name: str, description: str, make_env, cost, **fields) -> Task:
     their noise and its policy imitated them half as well (RESULTS.md, Hopper 0.53 against
     1.24 of the demos' score). HalfCheetah does the same (its candidates differ by the
     direction they run); the reacher and the ant keep gSDE, whose candidates must differ in
-    where they go.
-
-    The policy's reward is ``-c`` without the paper's ``-log pi`` term
-    (``irl.entropy_weight=0``; D keeps its ``pi``). With a fixed std and a horizon that never
-    ends early, ``-log pi(a | s) = |z|^2 / 2`` plus a constant, ``z ~ N(0, I)`` whatever the
-    policy does: the term's expectation is the same for every policy, so it adds only
-    variance to PPO's advantages (17 dimensions on Humanoid). Walker2d from scratch: 1.05
-    against 0.93 of the demos' score with it, Hopper 1.11 against 1.24 (RESULTS.md,
-    "Distribution learning without the -log pi reward term").
+    where they go. Such a learner's reward has no ``-log pi`` term (``gaussian_exploration``).
     """
-    explore = (
-        *gaussian_exploration(fields.get("demo_noise_std", Task.demo_noise_std)),
-        "irl.entropy_weight=0",
-    )
+    explore = gaussian_exploration(fields.get("demo_noise_std", Task.demo_noise_std))
     return register(
         Task(
             name=name,
