@@ -36,6 +36,7 @@ import json
 import logging
 import os
 import platform
+import re
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -526,6 +527,8 @@ def imitation(args: argparse.Namespace) -> None:
         ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     name = "-".join(t.split("-")[0] for t in args.tasks) + ("-bc" if args.bc_epochs else "")
+    # Runs with other settings get their own figure, not the defaults' one.
+    name += "".join("-" + re.sub(r"[^A-Za-z0-9.]+", "-", item) for item in args.set)
     png = save_figure(fig, f"paper_imitation_{name}.png")
     print(f"## Paper: distribution learning ({stamp()}, {time.perf_counter() - t0:.0f} s)")
     print()
