@@ -98,3 +98,24 @@ def test_bc_warm_start_is_reported_and_its_cache_kept_apart(paper, tmp_path, mon
     # A run from scratch must not reuse the warm-started runs.
     with pytest.raises(SystemExit, match="made with 2 BC epochs, not 0"):
         _run(paper, monkeypatch, tmp_path, "--out", str(tmp_path))
+    # Other settings are other runs, with a figure of their own beside the defaults' one.
+    other = tmp_path / "other"
+    _run(
+        paper,
+        monkeypatch,
+        other,
+        "--bc-epochs",
+        "2",
+        "--set",
+        "irl.entropy_weight=0.5",
+        "--out",
+        str(other),
+    )
+    assert "--set irl.entropy_weight=0.5" in capsys.readouterr().out
+    assert (
+        other / "figures" / "paper_imitation_mountaincar-bc-irl.entropy-weight-0.5.png"
+    ).exists()
+    recorded = json.loads(
+        (other / "imitation" / "mountaincar-two-peaks-airl-seed0.json").read_text()
+    )
+    assert recorded["config"]["irl"]["entropy_weight"] == 0.5
