@@ -97,7 +97,21 @@ def episodes(data: Path) -> list[dict]:
             'order by "index"',
             (run, "selected"),
         ).fetchall()
-    return [json.loads(r[0]) for r in rows]
+        # The true target cost of each episode's accepted candidates (B_i before put-back).
+        accepted = dict(
+            db.execute(
+                'select e."index", avg(c.true_target_cost) from candidates c '
+                "join episodes e on c.episode_id = e.id "
+                "join verdicts v on v.candidate_id = c.id "
+                "where e.run_id = ? and e.state = ? and v.verdict = 'accept' "
+                'group by e."index"',
+                (run, "selected"),
+            ).fetchall()
+        )
+    stats = [json.loads(r[0]) for r in rows]
+    for episode in stats:
+        episode["accepted_target_cost"] = accepted.get(episode["episode"])
+    return stats
 
 
 def random_policy_cost(task_name: str, n: int = 50, *, basic: bool = False) -> float:
@@ -112,6 +126,11 @@ def random_policy_cost(task_name: str, n: int = 50, *, basic: bool = False) -> f
         task, lambda obs: rng.uniform(space.low, space.high, (len(obs), space.shape[0])), n, rng
     )
     return float(np.mean([t.basic_cost if basic else t.target_cost for t in trajs]))
+
+
+def _mean_of(values: list) -> float | None:
+    """Mean of ``values``, or None where any is missing (runs made before it was recorded)."""
+    return None if any(v is None for v in values) else float(np.mean(values))
 
 
 def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
@@ -136,6 +155,9 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
                 "target_cost_mean": float(costs.mean()),
                 "target_cost_std": float(costs.std()),
                 "stochastic_target_cost_mean": float(sto.mean()),
+                "accepted_target_cost_mean": _mean_of(
+                    [r[min(i, len(r) - 1)].get("accepted_target_cost") for r in runs]
+                ),
                 "rejection_rate_mean": float(
                     np.mean([r[min(i, len(r) - 1)]["rejection_rate"] for r in runs])
                 ),
@@ -236,14 +258,16 @@ def table(summary: dict) -> str:
         f"{summary['episode_reaching_0.9']}.",
         "",
         "| episode | transfer score (mean +- std) | target cost | stochastic target cost "
-        "| rejection rate | verdicts used | wall s (render s) |",
-        "|---|---|---|---|---|---|---|",
+        "| accepted candidates' target cost | rejection rate | verdicts used | wall s (render s) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in summary["rows"]:
+        accepted = r.get("accepted_target_cost_mean")
         lines.append(
             f"| {r['episode']} | {r['score_mean']:.2f} +- {r['score_std']:.2f} | "
             f"{r['target_cost_mean']:.2f} +- {r['target_cost_std']:.2f} | "
-            f"{r['stochastic_target_cost_mean']:.2f} | {r['rejection_rate_mean']:.2f} | "
+            f"{r['stochastic_target_cost_mean']:.2f} | "
+            f"{'' if accepted is None else f'{accepted:.2f}'} | {r['rejection_rate_mean']:.2f} | "
             f"{r['verdicts_mean']:.0f} | {r['seconds_mean']:.0f} ({r['seconds_render_mean']:.0f}) |"
         )
     return "\n".join(lines)
