@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import signal
 import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +23,7 @@ from trainer.types import CandidateSource, EpisodeState, RunState, SelectionReas
 from trainer.worker import TransferWorker
 
 TASK = "mountaincar-two-peaks"
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _config(task: str = TASK, **kw) -> TransferConfig:
@@ -64,6 +67,35 @@ def test_smoke_run_fills_the_store(factory, data_dir, task):
             assert (data_dir / episode.checkpoint_path / "policy.zip").exists()
     with sqlite3.connect(data_dir / "winnow.db") as db:
         assert db.execute("select state from runs").fetchone()[0] == RunState.DONE.value
+    # benchmarks/transfer.py reads the same episodes back, with the accepted half's true cost.
+    with factory.begin() as session:
+        expected = [
+            np.mean(
+                [
+                    c.true_target_cost
+                    for c, reason in selected_candidates(session, episode.id)
+                    if reason is SelectionReason.ACCEPTED
+                ]
+            )
+            for episode in list_episodes(session, run.id)[1:]
+        ]
+    read = _transfer_bench().episodes(data_dir)
+    assert [e["episode"] for e in read] == [1, 2]
+    np.testing.assert_allclose([e["accepted_target_cost"] for e in read], expected)
+
+
+def _transfer_bench():
+    """benchmarks/transfer.py as a module (it puts benchmarks/ on the path: restored after)."""
+    spec = importlib.util.spec_from_file_location(
+        "transfer_bench", ROOT / "benchmarks" / "transfer.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    path = list(sys.path)
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path[:] = path
+    return module
 
 
 def test_pooled_selected_sets(factory, data_dir):
