@@ -35,3 +35,21 @@ def assert_draws(task, demo) -> None:
         frames = list(renderer.frames(demo.qpos[:3]))
     assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
     assert frames[0].std() > 0
+
+
+def load_benchmark(name: str):
+    """``benchmarks/<name>.py`` as a module. Such a script puts ``benchmarks/`` first on the
+    path, where ``benchmarks/server.py`` would shadow the server package: restored after."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_bench", path)
+    module = importlib.util.module_from_spec(spec)
+    saved = list(sys.path)
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path[:] = saved
+    return module

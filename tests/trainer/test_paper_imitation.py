@@ -3,27 +3,18 @@ start is reported next to the two methods (tiny budgets on mountaincar)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.trainer.smoke import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def paper():
-    spec = importlib.util.spec_from_file_location("paper_bench", ROOT / "benchmarks" / "paper.py")
-    module = importlib.util.module_from_spec(spec)
-    path = list(sys.path)
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        # paper.py puts benchmarks/ first on the path, where server.py would shadow the package.
-        sys.path[:] = path
-    return module
+    return load_benchmark("paper")
 
 
 def _run(paper, monkeypatch, out: Path, *flags: str) -> None:

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import sqlite3
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.trainer.smoke import load_benchmark
 from trainer.config import TransferConfig
 from trainer.emulator import Emulator, EmulatorSettings
 from trainer.labelers import EmulatorLabeler
@@ -23,7 +22,6 @@ from trainer.types import CandidateSource, EpisodeState, RunState, SelectionReas
 from trainer.worker import TransferWorker
 
 TASK = "mountaincar-two-peaks"
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _config(task: str = TASK, **kw) -> TransferConfig:
@@ -79,23 +77,9 @@ def test_smoke_run_fills_the_store(factory, data_dir, task):
             )
             for episode in list_episodes(session, run.id)[1:]
         ]
-    read = _transfer_bench().episodes(data_dir)
+    read = load_benchmark("transfer").episodes(data_dir)
     assert [e["episode"] for e in read] == [1, 2]
     np.testing.assert_allclose([e["accepted_target_cost"] for e in read], expected)
-
-
-def _transfer_bench():
-    """benchmarks/transfer.py as a module (it puts benchmarks/ on the path: restored after)."""
-    spec = importlib.util.spec_from_file_location(
-        "transfer_bench", ROOT / "benchmarks" / "transfer.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    path = list(sys.path)
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        sys.path[:] = path
-    return module
 
 
 def test_pooled_selected_sets(factory, data_dir):
