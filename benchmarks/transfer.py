@@ -97,13 +97,13 @@ def episodes(data: Path) -> list[dict]:
             'order by "index"',
             (run, "selected"),
         ).fetchall()
-        # The true target cost of each episode's accepted candidates (B_i before put-back).
+        # The true target cost of each episode's accepted candidates (B_i without put-back).
         accepted = dict(
             db.execute(
-                'select e."index", avg(c.true_target_cost) from candidates c '
-                "join episodes e on c.episode_id = e.id "
-                "join verdicts v on v.candidate_id = c.id "
-                "where e.run_id = ? and e.state = ? and v.verdict = 'accept' "
+                'select e."index", avg(c.true_target_cost) from selections s '
+                "join candidates c on s.candidate_id = c.id "
+                "join episodes e on s.episode_id = e.id "
+                "where e.run_id = ? and e.state = ? and s.reason = 'accepted' "
                 'group by e."index"',
                 (run, "selected"),
             ).fetchall()
