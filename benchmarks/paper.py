@@ -104,17 +104,15 @@ def cached_run(
     return result
 
 
-GAIL_IGNORES = ("entropy_weight",)
-"""IRL settings that GAIL's D and reward never read (``trainer.irl.policy_reward``)."""
-
-
 def _used_settings(config: dict) -> dict:
     """``config`` without the settings its method does not use, so that a GAIL run is not
     refused over, say, the weight of Winnow's ``-log pi`` reward term."""
     irl = config.get("irl", {})
     if irl.get("discriminator") != "gail":
         return config
-    return {**config, "irl": {k: v for k, v in irl.items() if k not in GAIL_IGNORES}}
+    from trainer.irl import GAIL_UNUSED_SETTINGS  # torch: only once a cache is checked
+
+    return {**config, "irl": {k: v for k, v in irl.items() if k not in GAIL_UNUSED_SETTINGS}}
 
 
 def save_figure(fig, name: str) -> Path:
@@ -491,13 +489,16 @@ def imitation(args: argparse.Namespace) -> None:
                 f"{scores.mean():.2f} +- {scores.std():.2f} | "
                 f"{noisy_scores.mean():.2f} +- {noisy_scores.std():.2f} |"
             )
-        for method in ("airl", "gail"):
-            of = sorted((r for r in runs if r["method"] == method), key=lambda r: r["seed"])
+        by_seed = {
+            m: sorted((r for r in runs if r["method"] == m), key=lambda r: r["seed"])
+            for m in ("airl", "gail")
+        }
+        for method, of in by_seed.items():
             cells = [f"{r['basic_cost']:.1f} ({r['basic_cost_stochastic']:.1f})" for r in of]
             per_seed.append((task_name, "Winnow IRL" if method == "airl" else "GAIL", cells))
         if args.bc_epochs:
-            of = sorted((r for r in runs if r["method"] == "airl"), key=lambda r: r["seed"])
-            per_seed.append((task_name, "BC alone", [f"{r['bc_basic_cost']:.1f}" for r in of]))
+            cells = [f"{r['bc_basic_cost']:.1f}" for r in by_seed["airl"]]
+            per_seed.append((task_name, "BC alone", cells))
         labels = ["Winnow IRL", "GAIL"]
         if args.bc_epochs:
             # Both methods of a seed start from the same fit; its cost is read from Winnow's run.

@@ -129,7 +129,8 @@ def random_policy_cost(task_name: str, n: int = 50, *, basic: bool = False) -> f
 
 
 def _mean_of(values: list) -> float | None:
-    """Mean of ``values``, or None where any is missing (runs made before it was recorded)."""
+    """Mean of ``values``, or None where any is missing (an episode none of whose
+    candidates was accepted, e.g. every verdict skipped)."""
     return None if any(v is None for v in values) else float(np.mean(values))
 
 
@@ -156,7 +157,7 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
                 "target_cost_std": float(costs.std()),
                 "stochastic_target_cost_mean": float(sto.mean()),
                 "accepted_target_cost_mean": _mean_of(
-                    [r[min(i, len(r) - 1)].get("accepted_target_cost") for r in runs]
+                    [r[min(i, len(r) - 1)]["accepted_target_cost"] for r in runs]
                 ),
                 "rejection_rate_mean": float(
                     np.mean([r[min(i, len(r) - 1)]["rejection_rate"] for r in runs])
@@ -262,7 +263,7 @@ def table(summary: dict) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in summary["rows"]:
-        accepted = r.get("accepted_target_cost_mean")
+        accepted = r["accepted_target_cost_mean"]
         lines.append(
             f"| {r['episode']} | {r['score_mean']:.2f} +- {r['score_std']:.2f} | "
             f"{r['target_cost_mean']:.2f} +- {r['target_cost_std']:.2f} | "

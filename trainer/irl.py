@@ -141,6 +141,11 @@ def logit_for(cost: torch.Tensor, log_pi: torch.Tensor, settings: IRLSettings) -
     return -cost if settings.discriminator == "gail" else discriminator_logit(cost, log_pi)
 
 
+GAIL_UNUSED_SETTINGS = ("entropy_weight",)
+"""``IRLSettings`` fields that GAIL's D (``logit_for``) and reward (``policy_reward``) never
+read: runs that differ only in these are the same GAIL run."""
+
+
 def policy_reward(cost: torch.Tensor, log_pi: torch.Tensor, settings: IRLSettings) -> torch.Tensor:
     """The policy's reward: ``-c - w log pi`` (paper), or GAIL's ``-log(1 - D)``."""
     if settings.discriminator == "gail":
