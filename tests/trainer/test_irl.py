@@ -157,3 +157,21 @@ def test_gail_discriminator_is_a_plain_classifier_with_reward_minus_log_one_minu
     assert (reward > 0).all()
     with pytest.raises(ValueError, match="airl"):
         IRLSettings(discriminator="gan")
+
+
+def test_entropy_weight_scales_only_the_policy_rewards_log_pi_term():
+    """``irl.entropy_weight=0`` (the fixed-std learners' default): reward ``-c``, while D keeps
+    ``pi``; GAIL reads neither, as ``GAIL_UNUSED_SETTINGS`` says."""
+    from trainer.irl import GAIL_UNUSED_SETTINGS, logit_for, policy_reward
+
+    cost, log_pi = torch.tensor([0.5, -1.0, 2.0]), torch.tensor([-3.0, 1.5, 0.2])
+    for weight in (0.0, 0.5, 1.0):
+        airl = IRLSettings(entropy_weight=weight)
+        assert torch.allclose(policy_reward(cost, log_pi, airl), -cost - weight * log_pi)
+        assert torch.allclose(logit_for(cost, log_pi, airl), -cost - log_pi)
+    gails = [
+        IRLSettings(discriminator="gail", **dict.fromkeys(GAIL_UNUSED_SETTINGS, w))
+        for w in (0.0, 1.0)
+    ]
+    assert torch.equal(*(policy_reward(cost, log_pi, g) for g in gails))
+    assert torch.equal(*(logit_for(cost, log_pi, g) for g in gails))
