@@ -53,6 +53,12 @@ class PolicySettings:
     log_std_init: float = -2.5
     """Log std of the exploration weights (gSDE) or of the actions: its noise is what
     people see in the candidates (-2.5 gives about 0.4 on the reacher's torques)."""
+    mirrored_candidates: bool = False
+    """Sample the K candidates in mirrored pairs (gSDE only): candidate ``j + K // 2`` starts
+    where candidate ``j`` starts and explores with the negated exploration matrix. Each is
+    still a sample of pi; within a pair the difference is the noise alone, so a verdict on
+    the pair says which way of the policy's noise the person prefers (antithetic sampling,
+    as in evolution strategies)."""
     log_std_decay: float = 0.0
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer
@@ -68,6 +74,10 @@ class PolicySettings:
     """Rounds at the start of an episode in which PPO fits only the value function: the
     reward has just changed (new selected set, new cost), and advantages from the old value
     function would push the policy in arbitrary directions."""
+
+    def __post_init__(self) -> None:
+        if self.mirrored_candidates and not self.use_sde:
+            raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")
 
 
 def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:

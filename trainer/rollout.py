@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -18,6 +18,8 @@ def rollout(
     act: ActFn | list[ActFn],
     n: int,
     rng: np.random.Generator,
+    *,
+    seeds: Sequence[int] | None = None,
 ) -> list[Trajectory]:
     """Sample ``n`` trajectories of ``task.horizon`` steps.
 
@@ -26,6 +28,7 @@ def rollout(
         act: one action function for all, or one per trajectory (a mix of experts).
         n: number of trajectories.
         rng: seeds each environment's reset.
+        seeds: the resets' seeds instead (``n`` of them; ``rng`` is then not drawn from).
 
     Returns:
         Trajectories with true basic and target costs filled in (for evaluation only).
@@ -33,8 +36,12 @@ def rollout(
     acts = act if isinstance(act, list) else [act] * n
     if len(acts) != n:
         raise ValueError(f"got {len(acts)} action functions for {n} trajectories")
+    if seeds is None:
+        seeds = [int(rng.integers(2**31)) for _ in range(n)]
+    elif len(seeds) != n:
+        raise ValueError(f"got {len(seeds)} reset seeds for {n} trajectories")
     envs = [task.make_env() for _ in range(n)]
-    obs = np.stack([env.reset(seed=int(rng.integers(2**31)))[0] for env in envs])
+    obs = np.stack([env.reset(seed=int(seed))[0] for env, seed in zip(envs, seeds, strict=True)])
     states = [physical_state(env) for env in envs]
     all_obs, all_act = [obs], []
     qpos, qvel = [np.stack([s[0] for s in states])], [np.stack([s[1] for s in states])]
@@ -82,16 +89,27 @@ def _group_by_function(acts: list[ActFn]) -> list[tuple[ActFn, np.ndarray]]:
     return [(fn, np.array(idx)) for fn, idx in groups.values()]
 
 
-def sb3_actor(policy, *, deterministic: bool, batch: int | None = None) -> ActFn:
+def sb3_actor(
+    policy, *, deterministic: bool, batch: int | None = None, mirrored: bool = False
+) -> ActFn:
     """Action function of an SB3 policy (raw actions; ``rollout`` clips them).
 
     With gSDE and ``batch``, each of the ``batch`` trajectories gets its own exploration
-    matrix, drawn now and kept for the whole trajectory.
+    matrix, drawn now and kept for the whole trajectory; ``mirrored`` negates the first
+    ``batch // 2`` matrices for trajectories ``batch // 2 .. 2 (batch // 2) - 1``.
     """
     import torch
 
     if not deterministic and batch and getattr(policy, "use_sde", False):
         policy.reset_noise(batch)
+        if mirrored:
+            half = batch // 2
+            matrices = policy.action_dist.exploration_matrices
+            policy.action_dist.exploration_matrices = torch.cat(
+                [matrices[:half], -matrices[:half], matrices[2 * half :]]
+            )
+    elif mirrored:
+        raise ValueError("mirrored candidates need a stochastic gSDE policy and a batch size")
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():

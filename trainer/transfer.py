@@ -173,10 +173,17 @@ def train_policy(
 
 
 def sample_candidates(
-    task: Task, learner: Learner, k: int, rng: np.random.Generator
+    task: Task, learner: Learner, k: int, rng: np.random.Generator, *, mirrored: bool = False
 ) -> list[Trajectory]:
-    """``B~_i``: K samples of the stochastic policy, with the learned cost per step."""
-    trajs = rollout(task, sb3_actor(learner.model.policy, deterministic=False, batch=k), k, rng)
+    """``B~_i``: K samples of the stochastic policy, with the learned cost per step (in
+    mirrored pairs when ``mirrored``: see ``PolicySettings.mirrored_candidates``)."""
+    actor = sb3_actor(learner.model.policy, deterministic=False, batch=k, mirrored=mirrored)
+    seeds = None
+    if mirrored:
+        half = k // 2
+        own = [int(s) for s in rng.integers(2**31, size=k - half)]
+        seeds = own[:half] + own[:half] + own[half:]
+    trajs = rollout(task, actor, k, rng, seeds=seeds)
     return [
         Trajectory(
             obs=t.obs,

@@ -228,7 +228,13 @@ class TransferWorker:
         )
         t1 = time.perf_counter()
         self.progress(f"episode {index}: sampling", 0, budget.candidates)
-        candidates = sample_candidates(self.task, learner, budget.candidates, rng)
+        candidates = sample_candidates(
+            self.task,
+            learner,
+            budget.candidates,
+            rng,
+            mirrored=self.config.policy.mirrored_candidates,
+        )
         episode_dir = self.artifacts / "episodes" / str(index)
         creates = self._save_candidates(episode_dir, candidates)
         checkpoint = self.artifacts / "checkpoints" / str(index)

@@ -94,3 +94,34 @@ def test_log_std_decays_per_episode_and_training_keeps_it(factory, data_dir):
     assert [s.train.policy_std for s in stats[:2]] == pytest.approx(
         [np.exp(-1.0), np.exp(-1.5)], rel=1e-5
     )
+
+
+def test_mirrored_candidates_pair_starts_and_negate_the_noise():
+    """``policy.mirrored_candidates``: candidate ``j + K // 2`` starts where ``j`` starts, and
+    its first action lies as far on the other side of the deterministic action."""
+    from trainer.transfer import sample_candidates
+
+    learner, _ = _learner()
+    k, half = 7, 3
+    batch = sample_candidates(TASK, learner, k, np.random.default_rng(3), mirrored=True)
+    starts = np.stack([t.obs[0] for t in batch])
+    with torch.no_grad():
+        mean = learner.model.policy._predict(torch.as_tensor(starts), deterministic=True).numpy()
+    first = np.stack([t.actions[0] for t in batch])
+    unclipped = 0
+    for j in range(half):
+        np.testing.assert_array_equal(starts[j], starts[j + half])
+        if np.all(np.abs(first[[j, j + half]]) < 1):  # neither clipped
+            np.testing.assert_allclose(first[j] - mean[j], mean[j] - first[j + half], atol=1e-5)
+            unclipped += 1
+    assert unclipped
+    assert not np.allclose(first[0], first[half])  # the noise is there, mirrored
+    assert len({tuple(s) for s in starts}) == k - half  # the odd one out starts alone
+
+    plain = sample_candidates(TASK, learner, k, np.random.default_rng(3))
+    assert len({tuple(t.obs[0]) for t in plain}) == k
+
+
+def test_mirrored_candidates_need_gsde():
+    with pytest.raises(ValueError, match="use_sde"):
+        PolicySettings(use_sde=False, mirrored_candidates=True)
