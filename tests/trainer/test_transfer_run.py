@@ -310,8 +310,10 @@ def test_new_runs_start_with_the_tasks_learner_settings():
     assert reacher.policy.value_warmup_rounds == 5
     assert reacher.policy.learning_rate == 1e-4
     assert reacher.irl.selected_episodes == 3
+    assert reacher.policy.gamma == 0.95
     mountaincar = TransferConfig.for_task(TASK, budget="smoke")
     assert mountaincar.policy.bc_epochs_per_episode == 100
+    assert mountaincar.policy.gamma == 0.99
     with pytest.raises(KeyError):
         TransferConfig.for_task("no-such-task")
 

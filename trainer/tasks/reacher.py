@@ -130,11 +130,16 @@ TASK = register(
         # the policy moves towards the midpoint, if not stably (score -0.13 +- 0.60 at
         # episode 10). A slower policy (PPO learning rate 1e-4) imitating the pooled selected
         # sets of the last 3 episodes keeps climbing instead (0.43 +- 0.16 at episode 10).
+        # A discount of 0.95 (an effective horizon of 20 of the 50 steps, about the oracle's
+        # approach) lifts that to 0.56 +- 0.09 on 6 seeds, against 0.18 +- 0.23 with 0.99
+        # measured beside it; presumably because the verdicts rank mostly the approach, and
+        # a shorter discount weights it against the long parked tail.
         learner_overrides=(
             "policy.bc_epochs_per_episode=0",
             "policy.value_warmup_rounds=5",
             "policy.learning_rate=0.0001",
             "irl.selected_episodes=3",
+            "policy.gamma=0.95",
         ),
         renderer="trainer.tasks.reacher:make_renderer",
         emulator_temperature=2.0,
