@@ -58,7 +58,8 @@ class PolicySettings:
     where candidate ``j`` starts and explores with the negated exploration matrix. Each is
     still a sample of pi; within a pair the difference is the noise alone, so a verdict on
     the pair says which way of the policy's noise the person prefers (antithetic sampling,
-    as in evolution strategies)."""
+    as in evolution strategies). Measured on the reacher (benchmarks/RESULTS.md, 3 seeds):
+    no better (0.14 +- 0.28 at episode 10 against 0.34 +- 0.13), hence off."""
     log_std_decay: float = 0.0
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer
