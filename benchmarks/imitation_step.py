@@ -74,7 +74,9 @@ def replay(
     torch.manual_seed(seed)
     budget = config.budget_settings
     train = worker.train_episode(index, learner, rng, steps=steps or budget.episode_steps)
-    batch = sample_candidates(worker.task, learner, candidates, rng)
+    batch = sample_candidates(
+        worker.task, learner, candidates, rng, mirrored=config.policy.mirrored_candidates
+    )
     after = float(np.mean([hidden_cost(t) for t in batch]))
     det = evaluate(worker.task, learner, budget.eval_episodes, rng)
     det_before = previous.stats["evaluation"]["target_cost"]

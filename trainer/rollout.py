@@ -89,25 +89,40 @@ def _group_by_function(acts: list[ActFn]) -> list[tuple[ActFn, np.ndarray]]:
     return [(fn, np.array(idx)) for fn, idx in groups.values()]
 
 
+def mirrored_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The layout of ``n`` trajectories in mirrored pairs: trajectory ``j + n // 2`` shares
+    the draw of ``j`` (its reset seed, its exploration matrix negated); an odd last one has a
+    draw of its own.
+
+    Returns:
+        ``source (n,)``: the index of each trajectory's draw, among ``n - n // 2`` draws;
+        ``sign (n,)``: +1, or -1 for the second half of the pairs.
+    """
+    half = n // 2
+    source = np.concatenate([np.arange(half), np.arange(half), np.arange(half, n - half)])
+    sign = np.concatenate([np.ones(half), -np.ones(half), np.ones(n - 2 * half)])
+    return source, sign
+
+
 def sb3_actor(
     policy, *, deterministic: bool, batch: int | None = None, mirrored: bool = False
 ) -> ActFn:
     """Action function of an SB3 policy (raw actions; ``rollout`` clips them).
 
     With gSDE and ``batch``, each of the ``batch`` trajectories gets its own exploration
-    matrix, drawn now and kept for the whole trajectory; ``mirrored`` negates the first
-    ``batch // 2`` matrices for trajectories ``batch // 2 .. 2 (batch // 2) - 1``.
+    matrix, drawn now and kept for the whole trajectory; ``mirrored`` lays them out in
+    ``mirrored_pairs``.
     """
     import torch
 
     if not deterministic and batch and getattr(policy, "use_sde", False):
         policy.reset_noise(batch)
         if mirrored:
-            half = batch // 2
+            source, sign = mirrored_pairs(batch)
             matrices = policy.action_dist.exploration_matrices
-            policy.action_dist.exploration_matrices = torch.cat(
-                [matrices[:half], -matrices[:half], matrices[2 * half :]]
-            )
+            policy.action_dist.exploration_matrices = matrices[source] * torch.as_tensor(
+                sign, dtype=matrices.dtype
+            ).view(-1, 1, 1)
     elif mirrored:
         raise ValueError("mirrored candidates need a stochastic gSDE policy and a batch size")
 

@@ -23,7 +23,7 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 from trainer.emulator import max_rejections
 from trainer.irl import CostNet, IRLSettings, PairBatch, make_optimizer
 from trainer.policy import LearnedReward, PolicySettings, fix_std, make_ppo, pretrain_bc
-from trainer.rollout import rollout, sb3_actor
+from trainer.rollout import mirrored_pairs, rollout, sb3_actor
 from trainer.tasks import Task
 from trainer.types import Trajectory, Verdict
 
@@ -179,10 +179,9 @@ def sample_candidates(
     mirrored pairs when ``mirrored``: see ``PolicySettings.mirrored_candidates``)."""
     actor = sb3_actor(learner.model.policy, deterministic=False, batch=k, mirrored=mirrored)
     seeds = None
-    if mirrored:
-        half = k // 2
-        own = [int(s) for s in rng.integers(2**31, size=k - half)]
-        seeds = own[:half] + own[:half] + own[half:]
+    if mirrored:  # each pair shares its reset, as the actor shares its noise up to sign
+        source, _ = mirrored_pairs(k)
+        seeds = [int(s) for s in rng.integers(2**31, size=k - k // 2)[source]]
     trajs = rollout(task, actor, k, rng, seeds=seeds)
     return [
         Trajectory(

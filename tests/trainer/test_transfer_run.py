@@ -304,6 +304,25 @@ def test_pause_between_episodes_is_respected(factory, data_dir):
         assert get_run(session, run.id).state is RunState.PAUSED
 
 
+def test_worker_samples_mirrored_candidates_when_set(factory, data_dir):
+    """``policy.mirrored_candidates`` reaches the worker: in every stored batch, candidate
+    ``j + 4`` of 8 starts where ``j`` starts and goes elsewhere."""
+    from trainer.types import Trajectory
+
+    config = _config().with_overrides(["policy.mirrored_candidates=true"])
+    run = resume_or_create(factory, config, data_dir)
+    TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir).run_all()
+    with factory.begin() as session:
+        episodes = list_episodes(session, run.id)[1:]
+        batches = [list_candidates(session, e.id) for e in episodes]
+    for batch in batches:
+        trajs = [Trajectory.load(str(data_dir / run.artifacts_dir / c.traj_path)) for c in batch]
+        for j in range(4):
+            np.testing.assert_array_equal(trajs[j].obs[0], trajs[j + 4].obs[0])
+            assert not np.allclose(trajs[j].actions, trajs[j + 4].actions)
+        assert len({tuple(t.obs[0]) for t in trajs}) == 4
+
+
 def test_new_runs_start_with_the_tasks_learner_settings():
     reacher = TransferConfig.for_task("reacher-two-targets", budget="smoke")
     assert reacher.policy.bc_epochs_per_episode == 0
