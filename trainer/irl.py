@@ -52,6 +52,11 @@ class IRLSettings:
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
     larger and steadier target than one batch's accepted half."""
+    rejected_negatives: bool = False
+    """Add the rejected candidates of the pooled episodes to D's policy class, beside the
+    fresh policy samples: the verdicts' contrast (accepted against rejected) instead of
+    accepted against everything the policy does, of which about half looks like the
+    accepted. Off by default: Algorithm 1 contrasts ``B_{i-1}`` with ``pi`` alone."""
     input_clip: float = 0.0
     """Clip the cost net's standardized inputs to +- this (0: no clip). Inputs are scaled by
     ``B_0``'s std; where the demos hardly vary (Humanoid's contact forces on limbs that rarely

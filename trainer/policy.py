@@ -163,9 +163,11 @@ class LearnedReward(BaseCallback):
         reward_rms: RunningMeanStd,
         rng: np.random.Generator,
         value_warmup_rounds: int = 0,
+        rejected: PairBatch | None = None,
     ) -> None:
         super().__init__()
         self.value_warmup_rounds = value_warmup_rounds
+        self.rejected = rejected
         self.cost = cost
         self.optimizer = optimizer
         self.selected = selected
@@ -185,9 +187,10 @@ class LearnedReward(BaseCallback):
         low, high = self.model.action_space.low, self.model.action_space.high
         actions = np.clip(buf.actions.reshape(n_steps * n_envs, -1), low, high).astype(np.float32)
         self.replay.append(PairBatch(obs, actions))
+        negatives = [*self.replay, *([self.rejected] if self.rejected is not None else [])]
         policy_pairs = PairBatch(
-            np.concatenate([b.obs for b in self.replay]),
-            np.concatenate([b.actions for b in self.replay]),
+            np.concatenate([b.obs for b in negatives]),
+            np.concatenate([b.actions for b in negatives]),
         )
         disc = train_discriminator(
             self.cost,

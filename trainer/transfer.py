@@ -139,11 +139,13 @@ def train_policy(
     rng: np.random.Generator,
     bc_epochs: int = 0,
     value_warmup_rounds: int = 0,
+    rejected: list[Trajectory] | None = None,
     progress=None,
 ) -> TrainStats:
     """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``.
 
     With ``bc_epochs``, the policy mean is first fitted to ``B_{i-1}`` by behaviour cloning.
+    ``rejected`` trajectories, if any, join the policy samples as D's negatives.
     """
     selected_pairs = pairs(selected)
     if bc_epochs:
@@ -156,6 +158,7 @@ def train_policy(
         reward_rms=learner.reward_rms,
         rng=rng,
         value_warmup_rounds=value_warmup_rounds,
+        rejected=pairs(rejected) if rejected else None,
     )
     callbacks = [callback] if progress is None else [callback, progress]
     learner.model.learn(total_timesteps=steps, callback=callbacks, reset_num_timesteps=False)

@@ -60,6 +60,7 @@ from trainer.types import (
     RunState,
     SelectionReason,
     Trajectory,
+    Verdict,
 )
 
 log = logging.getLogger(__name__)
@@ -207,6 +208,7 @@ class TransferWorker:
             rng=rng,
             bc_epochs=0 if index == 1 else policy.bc_epochs_per_episode,
             value_warmup_rounds=policy.value_warmup_rounds,
+            rejected=self.rejected_set(index) if self.config.irl.rejected_negatives else None,
             progress=progress,
         )
 
@@ -377,6 +379,25 @@ class TransferWorker:
         the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default)."""
         first = 0 if index == 1 else max(1, index - self.config.irl.selected_episodes)
         return [member for j in range(first, index) for member in self._selected_of(j)]
+
+    def rejected_set(self, index: int) -> list[Trajectory]:
+        """The rejected candidates (by their verdicts, not put back) of the episodes whose
+        selected sets ``training_set(index)`` pools; none for episode 1, which imitates
+        ``B_0``. Skipped candidates are in neither."""
+        first = max(1, index - self.config.irl.selected_episodes)
+        rejected = []
+        for j in range(first, index):
+            with self.factory.begin() as session:
+                episode = get_episode(session, self.run_id, j)
+                given = effective_verdicts(session, episode.id)
+                chosen = {c.id for c, _ in selected_candidates(session, episode.id)}
+                left = [
+                    c
+                    for c in list_candidates(session, episode.id)
+                    if c.id not in chosen and aggregate(given.get(c.id, {})) is Verdict.REJECT
+                ]
+            rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
+        return rejected
 
     def _selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         with self.factory.begin() as session:
