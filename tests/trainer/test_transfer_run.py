@@ -98,6 +98,50 @@ def test_pooled_selected_sets(factory, data_dir):
         _config().with_overrides(["irl.selected_episodes=0"])
 
 
+def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monkeypatch):
+    """``irl.rejected_negatives``: episode 3's D sees the rejected candidates of episodes 1
+    and 2 (by verdict: skipped ones are not rejected), episode 1's none, beside the policy's
+    own samples."""
+    import trainer.policy
+    from trainer.transfer import aggregate
+    from trainer.types import Verdict
+
+    config = _config().with_overrides(["irl.selected_episodes=2", "irl.rejected_negatives=true"])
+    run = resume_or_create(factory, config, data_dir)
+    labeler = EmulatorLabeler(
+        Emulator(EmulatorSettings(temperature=10.0, skip_rate=0.3), np.random.default_rng(0)),
+        factory,
+    )
+    worker = TransferWorker(factory, run.id, labeler, data_dir=data_dir)
+    worker.run_all()
+    with factory.begin() as session:
+        _, e1, e2 = list_episodes(session, run.id)
+        rejected, skipped = [], 0
+        for e in (e1, e2):
+            given = effective_verdicts(session, e.id)
+            for c in list_candidates(session, e.id):
+                verdict = aggregate(given.get(c.id, {}))
+                skipped += verdict is None
+                if verdict is Verdict.REJECT:
+                    rejected.append(c.true_target_cost)
+    assert rejected and skipped
+    assert worker.rejected_set(1) == []
+    got = worker.rejected_set(3)
+    assert sorted(t.target_cost for t in got) == pytest.approx(sorted(rejected))
+
+    seen = []
+    real = trainer.policy.train_discriminator
+    monkeypatch.setattr(
+        trainer.policy,
+        "train_discriminator",
+        lambda *a, policy, **kw: seen.append(len(policy)) or real(*a, policy=policy, **kw),
+    )
+    learner = worker._load(e2.checkpoint_path, 2)
+    worker.train_episode(3, learner, np.random.default_rng(0), steps=2048)
+    n_envs, n_steps = config.policy.n_envs, config.policy.n_steps
+    assert seen[0] == n_envs * n_steps + sum(t.length for t in got)
+
+
 class _Crash(Exception):
     pass
 
