@@ -57,6 +57,9 @@ class IRLSettings:
     fresh policy samples: the verdicts' contrast (accepted against rejected) instead of
     accepted against everything the policy does, of which about half looks like the
     accepted. Off by default: Algorithm 1 contrasts ``B_{i-1}`` with ``pi`` alone."""
+    rejected_episodes: int = 0
+    """With ``rejected_negatives``, the episodes whose rejected candidates D keeps: 0 is the
+    episodes the selected set pools (``selected_episodes``), ``n`` the last ``n``."""
     input_clip: float = 0.0
     """Clip the cost net's standardized inputs to +- this (0: no clip). Inputs are scaled by
     ``B_0``'s std; where the demos hardly vary (Humanoid's contact forces on limbs that rarely
@@ -72,6 +75,8 @@ class IRLSettings:
             raise ValueError(f"discriminator must be 'airl' or 'gail', got {self.discriminator!r}")
         if self.selected_episodes < 1:
             raise ValueError(f"selected_episodes must be >= 1, got {self.selected_episodes}")
+        if self.rejected_episodes < 0:
+            raise ValueError(f"rejected_episodes must be >= 0, got {self.rejected_episodes}")
 
 
 class CostNet(nn.Module):

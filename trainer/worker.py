@@ -382,9 +382,10 @@ class TransferWorker:
 
     def rejected_set(self, index: int) -> list[Trajectory]:
         """The rejected candidates (by their verdicts, not put back) of the episodes whose
-        selected sets ``training_set(index)`` pools; none for episode 1, which imitates
-        ``B_0``. Skipped candidates are in neither."""
-        first = max(1, index - self.config.irl.selected_episodes)
+        selected sets ``training_set(index)`` pools, or of the last ``irl.rejected_episodes``;
+        none for episode 1, which imitates ``B_0``. Skipped candidates are in neither."""
+        irl = self.config.irl
+        first = max(1, index - (irl.rejected_episodes or irl.selected_episodes))
         rejected = []
         for j in range(first, index):
             with self.factory.begin() as session:
