@@ -116,18 +116,24 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
     worker.run_all()
     with factory.begin() as session:
         _, e1, e2 = list_episodes(session, run.id)
-        rejected, skipped = [], 0
+        rejected, skipped = {1: [], 2: []}, 0
         for e in (e1, e2):
             given = effective_verdicts(session, e.id)
             for c in list_candidates(session, e.id):
                 verdict = aggregate(given.get(c.id, {}))
                 skipped += verdict is None
                 if verdict is Verdict.REJECT:
-                    rejected.append(c.true_target_cost)
-    assert rejected and skipped
+                    rejected[e.index].append(c.true_target_cost)
+    assert rejected[1] and rejected[2] and skipped
     assert worker.rejected_set(1) == []
     got = worker.rejected_set(3)
-    assert sorted(t.target_cost for t in got) == pytest.approx(sorted(rejected))
+    assert sorted(t.target_cost for t in got) == pytest.approx(sorted(rejected[1] + rejected[2]))
+    # irl.rejected_episodes=1 keeps only the last episode's, whatever the selected set pools.
+    narrow = TransferWorker(factory, run.id, labeler, data_dir=data_dir)
+    narrow.config = config.with_overrides(["irl.rejected_episodes=1"])
+    assert sorted(t.target_cost for t in narrow.rejected_set(3)) == pytest.approx(
+        sorted(rejected[2])
+    )
 
     seen = []
     real = trainer.policy.train_discriminator
