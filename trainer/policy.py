@@ -64,6 +64,10 @@ class PolicySettings:
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer
     differences between them (on the reacher: how fast the arm gets there)."""
+    learning_rate_decay: float = 1.0
+    """Multiplies PPO's learning rate by this in each episode after the first (1: constant):
+    large steps while the selections still point far, smaller ones once the policy is near
+    what they point at and a step too far is not undone."""
     learn_std: bool = False
     """Let PPO change the std. Off by default: actions are clipped to [-1, 1], so a learned
     std grows without bound under the -log pi bonus and the candidates turn to noise."""
@@ -79,6 +83,9 @@ class PolicySettings:
     def __post_init__(self) -> None:
         if self.mirrored_candidates and not self.use_sde:
             raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")
+        if not 0.0 < self.learning_rate_decay <= 1.0:
+            decay = self.learning_rate_decay
+            raise ValueError(f"learning_rate_decay must be in (0, 1], got {decay}")
 
 
 def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
@@ -128,6 +135,12 @@ def set_episode_std(model: PPO, settings: PolicySettings, episode: int) -> None:
         value = settings.log_std_init - settings.log_std_decay * (episode - 1)
         with torch.no_grad():
             model.policy.log_std.fill_(value)
+
+
+def set_episode_learning_rate(model: PPO, settings: PolicySettings, episode: int) -> None:
+    """Set PPO's learning rate for episode ``episode`` (from 1) by ``learning_rate_decay``."""
+    model.learning_rate = settings.learning_rate * settings.learning_rate_decay ** (episode - 1)
+    model._setup_lr_schedule()
 
 
 def log_prob_fn(model: PPO):

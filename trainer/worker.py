@@ -23,7 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from trainer.config import TransferConfig
 from trainer.experts import load_demos, shipped_dir
 from trainer.labelers import Labeler
-from trainer.policy import set_episode_std
+from trainer.policy import set_episode_learning_rate, set_episode_std
 from trainer.store import (
     CandidateCreate,
     EpisodeRecord,
@@ -200,6 +200,7 @@ class TransferWorker:
         and PPO against its training set (``B_{i-1}``, pooled as the config says)."""
         policy = self.config.policy
         set_episode_std(learner.model, policy, index)
+        set_episode_learning_rate(learner.model, policy, index)
         return train_policy(
             learner,
             [t for t, _ in self.training_set(index)],
