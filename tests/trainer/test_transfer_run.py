@@ -420,3 +420,21 @@ def test_a_loaded_learner_takes_the_learning_rates_it_is_given(tmp_path):
     )
     assert loaded.model.lr_schedule(1.0) == pytest.approx(1e-5)
     assert [g["lr"] for g in loaded.cost_optimizer.param_groups] == [pytest.approx(2e-5)]
+
+
+def test_learning_rate_decays_per_episode_when_set(factory, data_dir):
+    """``policy.learning_rate_decay``: episode ``i`` trains PPO at ``lr * decay ** (i - 1)``,
+    what PPO's optimizer holds after the episode's updates; 1 keeps it constant."""
+    config = _config().with_overrides(
+        ["policy.learning_rate=0.0004", "policy.learning_rate_decay=0.5"]
+    )
+    run = resume_or_create(factory, config, data_dir)
+    worker = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir)
+    worker.run_all()
+    with factory.begin() as session:
+        last = list_episodes(session, run.id)[-1]
+    learner = worker._load(last.checkpoint_path, last.index)
+    worker.train_episode(3, learner, np.random.default_rng(0), steps=1024)
+    assert [g["lr"] for g in learner.model.policy.optimizer.param_groups] == [pytest.approx(1e-4)]
+    with pytest.raises(ValueError, match="learning_rate_decay"):
+        _config().with_overrides(["policy.learning_rate_decay=0"])
