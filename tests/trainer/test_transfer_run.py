@@ -380,9 +380,11 @@ def test_new_runs_start_with_the_tasks_learner_settings():
     assert reacher.policy.learning_rate == 1e-4
     assert reacher.irl.selected_episodes == 3
     assert reacher.policy.gamma == 0.95
+    assert reacher.irl.rejected_negatives
     mountaincar = TransferConfig.for_task(TASK, budget="smoke")
     assert mountaincar.policy.bc_epochs_per_episode == 100
     assert mountaincar.policy.gamma == 0.99
+    assert not mountaincar.irl.rejected_negatives
     with pytest.raises(KeyError):
         TransferConfig.for_task("no-such-task")
 

@@ -133,13 +133,17 @@ TASK = register(
         # A discount of 0.95 (an effective horizon of 20 of the 50 steps, about the oracle's
         # approach) lifts that to 0.56 +- 0.09 on 6 seeds, against 0.18 +- 0.23 with 0.99
         # measured beside it; presumably because the verdicts rank mostly the approach, and
-        # a shorter discount weights it against the long parked tail.
+        # a shorter discount weights it against the long parked tail. The rejected
+        # candidates as D's negatives beside the policy's samples (the verdicts' own
+        # contrast) lift it to 0.67 +- 0.11 on the same 6 seeds, 0.62 against 0.16 at
+        # episode 8.
         learner_overrides=(
             "policy.bc_epochs_per_episode=0",
             "policy.value_warmup_rounds=5",
             "policy.learning_rate=0.0001",
             "irl.selected_episodes=3",
             "policy.gamma=0.95",
+            "irl.rejected_negatives=true",
         ),
         renderer="trainer.tasks.reacher:make_renderer",
         emulator_temperature=2.0,
