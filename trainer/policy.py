@@ -140,7 +140,7 @@ def set_episode_std(model: PPO, settings: PolicySettings, episode: int) -> None:
 def set_episode_learning_rate(model: PPO, settings: PolicySettings, episode: int) -> None:
     """Set PPO's learning rate for episode ``episode`` (from 1) by ``learning_rate_decay``."""
     model.learning_rate = settings.learning_rate * settings.learning_rate_decay ** (episode - 1)
-    model._setup_lr_schedule()
+    model._setup_lr_schedule()  # what SB3 itself calls on a new learning_rate (PPO.load too)
 
 
 def log_prob_fn(model: PPO):
