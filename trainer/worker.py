@@ -378,17 +378,17 @@ class TransferWorker:
     def training_set(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
         the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default)."""
-        first = 0 if index == 1 else max(1, index - self.config.irl.selected_episodes)
-        return [member for j in range(first, index) for member in self._selected_of(j)]
+        pooled = self.config.irl.selected_episodes
+        episodes = range(1) if index == 1 else self._recent(index, pooled)
+        return [member for j in episodes for member in self._selected_of(j)]
 
     def rejected_set(self, index: int) -> list[Trajectory]:
         """The rejected candidates (by their verdicts, not put back) of the episodes whose
         selected sets ``training_set(index)`` pools, or of the last ``irl.rejected_episodes``;
         none for episode 1, which imitates ``B_0``. Skipped candidates are in neither."""
         irl = self.config.irl
-        first = max(1, index - (irl.rejected_episodes or irl.selected_episodes))
         rejected = []
-        for j in range(first, index):
+        for j in self._recent(index, irl.rejected_episodes or irl.selected_episodes):
             with self.factory.begin() as session:
                 episode = get_episode(session, self.run_id, j)
                 given = effective_verdicts(session, episode.id)
@@ -400,6 +400,11 @@ class TransferWorker:
                 ]
             rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
         return rejected
+
+    @staticmethod
+    def _recent(index: int, n: int) -> range:
+        """The last ``n`` episodes before ``index``, never episode 0 (``B_0``)."""
+        return range(max(1, index - n), index)
 
     def _selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         with self.factory.begin() as session:
