@@ -19,7 +19,8 @@ class CliError(Exception):
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """The one-line docstrings under a dataclass's fields (they become `--help`)."""
+    """The first paragraphs of the docstrings under a dataclass's fields (they become
+    `--help`), each joined onto one line."""
     tree = ast.parse(inspect.getsource(cls))
     body = tree.body[0].body
     docs = {}
@@ -31,7 +32,8 @@ def field_docs(cls: type) -> dict[str, str]:
             and isinstance(nxt.value, ast.Constant)
             and isinstance(nxt.value.value, str)
         ):
-            docs[node.target.id] = nxt.value.value.strip().splitlines()[0]
+            paragraph = nxt.value.value.strip().split("\n\n")[0]
+            docs[node.target.id] = " ".join(paragraph.split())
     return docs
 
 

@@ -109,3 +109,16 @@ def test_render_unknown_run(capsys, tmp_path):
         capsys, "render", "--run", "4", "--episode", "1", "--data-dir", str(tmp_path)
     )
     assert code == 2 and "no run 4" in err
+
+
+def test_help_gives_each_option_its_whole_sentence(capsys):
+    """Option help comes from the settings' docstrings; none is cut off mid-sentence."""
+    from server.cli import field_docs
+    from trainer.config import TransferConfig
+    from trainer.emulator import EmulatorSettings
+
+    docs = field_docs(TransferConfig) | field_docs(EmulatorSettings)
+    assert docs["beta"].endswith("pulls the policy back to them).")
+    for name, text in docs.items():
+        assert text.endswith((".", ")")), f"{name}: {text!r}"
+        assert text.count("(") == text.count(")"), f"{name}: {text!r}"
