@@ -218,14 +218,6 @@ class Selection:
         return len(self.rejected) / k
 
 
-def aggregate(verdicts: dict[int, Verdict]) -> Verdict | None:
-    """One candidate's verdict from its labelers': the majority, a tie rejects, none skips."""
-    if not verdicts:
-        return None
-    rejects = sum(v is Verdict.REJECT for v in verdicts.values())
-    return Verdict.REJECT if 2 * rejects >= len(verdicts) else Verdict.ACCEPT
-
-
 def select(verdicts: list[Verdict | None], *, beta: float, rng: np.random.Generator) -> Selection:
     """Accepted ones plus ``round(beta * |rejected|)`` rejected ones drawn at random."""
     accepted = tuple(i for i, v in enumerate(verdicts) if v is Verdict.ACCEPT)

@@ -36,6 +36,7 @@ from trainer.store import (
     get_run,
     last_selected_episode,
     list_candidates,
+    majority,
     record_selection,
     selected_candidates,
     set_episode_state,
@@ -47,7 +48,6 @@ from trainer.transfer import (
     Learner,
     Selection,
     TrainStats,
-    aggregate,
     cost_correlation,
     evaluate,
     sample_candidates,
@@ -280,7 +280,7 @@ class TransferWorker:
         with self.factory.begin() as session:
             given = effective_verdicts(session, episode.id)
         selection = select(
-            [aggregate(given.get(r.id, {})) for r in records], beta=self.config.beta, rng=rng
+            [majority(given.get(r.id, {})) for r in records], beta=self.config.beta, rng=rng
         )
         evaluation = evaluate(self.task, learner, budget.eval_episodes, rng)
         partial = episode.stats or {}
@@ -396,7 +396,7 @@ class TransferWorker:
                 left = [
                     c
                     for c in list_candidates(session, episode.id)
-                    if c.id not in chosen and aggregate(given.get(c.id, {})) is Verdict.REJECT
+                    if c.id not in chosen and majority(given.get(c.id, {})) is Verdict.REJECT
                 ]
             rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
         return rejected

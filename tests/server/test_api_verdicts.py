@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import threading
 
-import pytest
-
 from tests.server.conftest import K, bearer, make_batch
 from trainer.human_labeler import StoreLabeler
-from trainer.store import effective_verdicts, majority, set_episode_state
-from trainer.transfer import aggregate
+from trainer.store import effective_verdicts, set_episode_state
 from trainer.types import EpisodeState, Verdict
 
 
@@ -149,22 +146,6 @@ def test_store_labeler_returns_when_an_admin_closes(client, batch, factory):
     client.post(f"/api/episodes/{batch.episode_id}/close")
     labeler.label(batch.episode_id, [])  # returns at once
     assert labeler.status(batch.episode_id).closed
-
-
-@pytest.mark.parametrize(
-    "votes",
-    [
-        [],
-        ["accept"],
-        ["reject"],
-        ["accept", "reject"],
-        ["accept", "accept", "reject"],
-        ["reject"] * 3,
-    ],
-)
-def test_majority_is_the_workers_aggregate(votes):
-    given = {i: Verdict(v) for i, v in enumerate(votes)}
-    assert majority(given) == aggregate(given)
 
 
 def test_a_closure_does_not_outlive_its_batch(client, batch, factory):

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trainer.transfer import aggregate, select
+from trainer.store import majority
+from trainer.transfer import select
 from trainer.types import Verdict
 
 A, R = Verdict.ACCEPT, Verdict.REJECT
@@ -46,7 +47,7 @@ def test_skipped_candidates_are_left_out():
     assert sel.members == (0, 2)
 
 
-def test_aggregate_majority_tie_rejects_none_skips():
-    assert aggregate({}) is None
-    assert aggregate({1: A, 2: A, 3: R}) is A
-    assert aggregate({1: A, 2: R}) is R
+def test_majority_tie_rejects_none_skips():
+    assert majority({}) is None
+    assert majority({1: A, 2: A, 3: R}) is A
+    assert majority({1: A, 2: R}) is R

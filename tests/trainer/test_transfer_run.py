@@ -103,7 +103,7 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
     and 2 (by verdict: skipped ones are not rejected), episode 1's none, beside the policy's
     own samples."""
     import trainer.policy
-    from trainer.transfer import aggregate
+    from trainer.store import majority
     from trainer.types import Verdict
 
     config = _config().with_overrides(["irl.selected_episodes=2", "irl.rejected_negatives=true"])
@@ -120,7 +120,7 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
         for e in (e1, e2):
             given = effective_verdicts(session, e.id)
             for c in list_candidates(session, e.id):
-                verdict = aggregate(given.get(c.id, {}))
+                verdict = majority(given.get(c.id, {}))
                 skipped += verdict is None
                 if verdict is Verdict.REJECT:
                     rejected[e.index].append(c.true_target_cost)

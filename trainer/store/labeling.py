@@ -1,8 +1,8 @@
 """Repository functions for people labeling a run: required labelers, closing, progress.
 
 Counts come from queries over one row per judgement (STYLE.md 8): a candidate's verdict is
-the majority of its labelers' effective (latest) verdicts, a tie rejecting, exactly as
-``trainer.transfer.aggregate`` decides it when the worker selects.
+the majority of its labelers' effective (latest) verdicts, a tie rejecting (``majority``,
+the one rule the worker selects by as well).
 """
 
 from __future__ import annotations
