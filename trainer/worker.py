@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from stable_baselines3.common.callbacks import BaseCallback
 
 from trainer.config import TransferConfig
+from trainer.episode_sets import EpisodeSets
 from trainer.experts import load_demos, shipped_dir
 from trainer.labelers import Labeler
 from trainer.policy import set_episode_learning_rate, set_episode_std
@@ -38,7 +39,6 @@ from trainer.store import (
     list_candidates,
     majority,
     record_selection,
-    selected_candidates,
     set_episode_state,
     set_run_state,
 )
@@ -60,7 +60,6 @@ from trainer.types import (
     RunState,
     SelectionReason,
     Trajectory,
-    Verdict,
 )
 
 log = logging.getLogger(__name__)
@@ -138,6 +137,7 @@ class TransferWorker:
         self.config = TransferConfig.from_dict(run.config)
         self.task: Task = get_task(self.config.task)
         self.artifacts = data_dir / run.artifacts_dir
+        self.sets = EpisodeSets(factory, run_id, self.artifacts, self.config.irl)
 
     def run_all(self) -> list[EpisodeStats]:
         """Run from the last selected episode to the stop rule; returns the new episodes' stats.
@@ -162,7 +162,7 @@ class TransferWorker:
         elif last.index == 0:
             learner = Learner.fresh(
                 self.task,
-                [t for t, _ in self._selected(last)],
+                [t for t, _ in self.sets.selected(last)],
                 policy=self.config.policy,
                 irl=self.config.irl,
                 bc_epochs=budget.bc_epochs,
@@ -203,13 +203,13 @@ class TransferWorker:
         set_episode_learning_rate(learner.model, policy, index)
         return train_policy(
             learner,
-            [t for t, _ in self.training_set(index)],
+            [t for t, _ in self.sets.training(index)],
             steps=steps,
             irl=self.config.irl,
             rng=rng,
             bc_epochs=0 if index == 1 else policy.bc_epochs_per_episode,
             value_warmup_rounds=policy.value_warmup_rounds,
-            rejected=self.rejected_set(index) if self.config.irl.rejected_negatives else None,
+            rejected=self.sets.rejected(index) if self.config.irl.rejected_negatives else None,
             progress=progress,
         )
 
@@ -374,47 +374,6 @@ class TransferWorker:
             # Interrupted before its selection: throw its batch away and do it again.
             delete_episode_candidates(session, episode.id)
             return set_episode_state(session, episode.id, EpisodeState.TRAINING)
-
-    def training_set(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
-        """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
-        the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default)."""
-        pooled = self.config.irl.selected_episodes
-        episodes = range(1) if index == 1 else self._recent(index, pooled)
-        return [member for j in episodes for member in self._selected_of(j)]
-
-    def rejected_set(self, index: int) -> list[Trajectory]:
-        """The rejected candidates (by their verdicts, not put back) of the episodes whose
-        selected sets ``training_set(index)`` pools, or of the last ``irl.rejected_episodes``;
-        none for episode 1, which imitates ``B_0``. Skipped candidates are in neither."""
-        irl = self.config.irl
-        rejected = []
-        for j in self._recent(index, irl.rejected_episodes or irl.selected_episodes):
-            with self.factory.begin() as session:
-                episode = get_episode(session, self.run_id, j)
-                given = effective_verdicts(session, episode.id)
-                chosen = {c.id for c, _ in selected_candidates(session, episode.id)}
-                left = [
-                    c
-                    for c in list_candidates(session, episode.id)
-                    if c.id not in chosen and majority(given.get(c.id, {})) is Verdict.REJECT
-                ]
-            rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
-        return rejected
-
-    @staticmethod
-    def _recent(index: int, n: int) -> range:
-        """The last ``n`` episodes before ``index``, never episode 0 (``B_0``)."""
-        return range(max(1, index - n), index)
-
-    def _selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
-        with self.factory.begin() as session:
-            episode = get_episode(session, self.run_id, index)
-        return self._selected(episode)
-
-    def _selected(self, episode: EpisodeRecord) -> list[tuple[Trajectory, SelectionReason]]:
-        with self.factory.begin() as session:
-            members = selected_candidates(session, episode.id)
-        return [(Trajectory.load(str(self.artifacts / c.traj_path)), r) for c, r in members]
 
     def _save_candidates(
         self,

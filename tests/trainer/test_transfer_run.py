@@ -91,9 +91,9 @@ def test_pooled_selected_sets(factory, data_dir):
     with factory.begin() as session:
         e0, e1, e2 = list_episodes(session, run.id)
         sizes = [len(selected_candidates(session, e.id)) for e in (e0, e1, e2)]
-    assert len(worker.training_set(1)) == sizes[0]
-    assert len(worker.training_set(2)) == sizes[1]
-    assert len(worker.training_set(3)) == sizes[1] + sizes[2]
+    assert len(worker.sets.training(1)) == sizes[0]
+    assert len(worker.sets.training(2)) == sizes[1]
+    assert len(worker.sets.training(3)) == sizes[1] + sizes[2]
     with pytest.raises(ValueError, match="selected_episodes"):
         _config().with_overrides(["irl.selected_episodes=0"])
 
@@ -103,6 +103,7 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
     and 2 (by verdict: skipped ones are not rejected), episode 1's none, beside the policy's
     own samples."""
     import trainer.policy
+    from trainer.episode_sets import EpisodeSets
     from trainer.store import majority
     from trainer.types import Verdict
 
@@ -125,13 +126,13 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
                 if verdict is Verdict.REJECT:
                     rejected[e.index].append(c.true_target_cost)
     assert rejected[1] and rejected[2] and skipped
-    assert worker.rejected_set(1) == []
-    got = worker.rejected_set(3)
+    assert worker.sets.rejected(1) == []
+    got = worker.sets.rejected(3)
     assert sorted(t.target_cost for t in got) == pytest.approx(sorted(rejected[1] + rejected[2]))
     # irl.rejected_episodes=1 keeps only the last episode's, whatever the selected set pools.
-    narrow = TransferWorker(factory, run.id, labeler, data_dir=data_dir)
-    narrow.config = config.with_overrides(["irl.rejected_episodes=1"])
-    assert sorted(t.target_cost for t in narrow.rejected_set(3)) == pytest.approx(
+    narrow = config.with_overrides(["irl.rejected_episodes=1"]).irl
+    narrow_sets = EpisodeSets(factory, run.id, worker.artifacts, narrow)
+    assert sorted(t.target_cost for t in narrow_sets.rejected(3)) == pytest.approx(
         sorted(rejected[2])
     )
 

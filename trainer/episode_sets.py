@@ -1,0 +1,74 @@
+"""What a run's past episodes hand the next one: its training set and its rejected set.
+
+Both are read from the store (the verdicts as they stand, the selections as recorded), so a
+resumed worker trains on exactly what an uninterrupted one would have.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from trainer.irl import IRLSettings
+from trainer.store import (
+    EpisodeRecord,
+    effective_verdicts,
+    get_episode,
+    list_candidates,
+    majority,
+    selected_candidates,
+)
+from trainer.types import SelectionReason, Trajectory, Verdict
+
+
+class EpisodeSets:
+    """The selected and rejected trajectories of one run's episodes."""
+
+    def __init__(
+        self, factory: sessionmaker[Session], run_id: int, artifacts: Path, irl: IRLSettings
+    ) -> None:
+        self.factory = factory
+        self.run_id = run_id
+        self.artifacts = artifacts
+        self.irl = irl
+
+    def training(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
+        """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
+        the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default)."""
+        episodes = range(1) if index == 1 else recent(index, self.irl.selected_episodes)
+        return [member for j in episodes for member in self.selected_of(j)]
+
+    def rejected(self, index: int) -> list[Trajectory]:
+        """The rejected candidates (by their verdicts, not put back) of the episodes whose
+        selected sets ``training(index)`` pools, or of the last ``irl.rejected_episodes``;
+        none for episode 1, which imitates ``B_0``. Skipped candidates are in neither."""
+        rejected = []
+        for j in recent(index, self.irl.rejected_episodes or self.irl.selected_episodes):
+            with self.factory.begin() as session:
+                episode = get_episode(session, self.run_id, j)
+                given = effective_verdicts(session, episode.id)
+                chosen = {c.id for c, _ in selected_candidates(session, episode.id)}
+                left = [
+                    c
+                    for c in list_candidates(session, episode.id)
+                    if c.id not in chosen and majority(given.get(c.id, {})) is Verdict.REJECT
+                ]
+            rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
+        return rejected
+
+    def selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
+        """Episode ``index``'s selected set (``B_0``, the demonstrations, for 0)."""
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, index)
+        return self.selected(episode)
+
+    def selected(self, episode: EpisodeRecord) -> list[tuple[Trajectory, SelectionReason]]:
+        with self.factory.begin() as session:
+            members = selected_candidates(session, episode.id)
+        return [(Trajectory.load(str(self.artifacts / c.traj_path)), r) for c, r in members]
+
+
+def recent(index: int, n: int) -> range:
+    """The last ``n`` episodes before ``index``, never episode 0 (``B_0``)."""
+    return range(max(1, index - n), index)
