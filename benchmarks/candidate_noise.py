@@ -5,7 +5,8 @@ that half can pull the deterministic policy (what the transfer score measures) f
 depends on the candidates' noise: too wide, and even the best of them is worse than the
 policy's own mean; too narrow, and they all look alike. This script reloads the checkpoints
 of a finished run after the given episodes, sets the policy's log std to each given value,
-samples K candidates (as ``sample_candidates`` does: gSDE noise drawn once per trajectory),
+samples K candidates (as ``sample_candidates`` does: with gSDE the log std is that of the
+exploration weights, drawn once per trajectory; otherwise of the actions, drawn per step),
 lets the task's emulator judge them (with its rejection cap), and prints the true target cost
 of the deterministic policy, of all candidates, of the accepted ones and of the best tenth
 (by the emulator's hidden cost). Nothing is trained.
@@ -66,8 +67,6 @@ def main() -> None:
     factory = open_store(args.run)
     worker = TransferWorker(factory, 1, labeler=None, data_dir=args.run)
     task = worker.task
-    if not worker.config.policy.use_sde:
-        parser.error(f"{args.run} ran without gSDE; this script sets gSDE's log std")
     rng = np.random.default_rng(0)
     emulator = Emulator(EmulatorSettings(temperature=task.emulator_temperature), rng)
     results: dict[int, tuple[float, list[dict[str, float]]]] = {}

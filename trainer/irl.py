@@ -48,6 +48,11 @@ class IRLSettings:
     """L2 weight decay (AdamW) of the cost network."""
     entropy_weight: float = 1.0
     """Weight of ``-log pi`` in the policy's reward (1 is the paper's ``log D - log(1-D)``)."""
+    action_cost: float = 0.0
+    """``lambda`` of a ``-lambda |a|^2`` term in the policy's reward (0: none). The verdicts
+    judge ``C_h = C_tar - C_b``, blind to whatever both costs share, such as the effort a
+    reacher's control cost charges; where the faster arm is the accepted one, the learned
+    cost comes to favour large torques and nothing in the loop holds them down."""
     selected_episodes: int = 1
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
@@ -75,6 +80,8 @@ class IRLSettings:
             raise ValueError(f"discriminator must be 'airl' or 'gail', got {self.discriminator!r}")
         if self.selected_episodes < 1:
             raise ValueError(f"selected_episodes must be >= 1, got {self.selected_episodes}")
+        if self.action_cost < 0:
+            raise ValueError(f"action_cost must be >= 0, got {self.action_cost}")
         if self.rejected_episodes < 0:
             raise ValueError(f"rejected_episodes must be >= 0, got {self.rejected_episodes}")
 

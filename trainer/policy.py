@@ -222,6 +222,7 @@ class LearnedReward(BaseCallback):
             # entropy bonus (the log pi of the action as sampled, before clipping); or, in
             # the GAIL comparison, -log(1 - D).
             reward = policy_reward(cost, log_pi, self.settings).numpy()
+        reward -= self.settings.action_cost * np.square(actions).sum(axis=1)
         self.reward_rms.update(reward)
         normalized = (reward - self.reward_rms.mean) / np.sqrt(self.reward_rms.var + 1e-8)
         # buf.rewards holds only SB3's time-limit bootstrap (gamma * V) since env reward is 0.

@@ -125,3 +125,30 @@ def test_mirrored_candidates_pair_starts_and_negate_the_noise():
 def test_mirrored_candidates_need_gsde():
     with pytest.raises(ValueError, match="use_sde"):
         PolicySettings(use_sde=False, mirrored_candidates=True)
+
+
+def test_action_cost_charges_the_squared_actions_in_the_reward():
+    """``irl.action_cost``: the same first rollout, its reward lower by lambda mean |a|^2."""
+
+    def first_round_reward(action_cost: float) -> float:
+        learner, demos = _learner()  # the same seed: the same policy, rollout and D
+        stats = train_policy(
+            learner,
+            demos,
+            steps=SMALL.n_envs * SMALL.n_steps,  # one round: its rollout precedes any update
+            irl=IRLSettings(updates_first_round=5, action_cost=action_cost),
+            rng=np.random.default_rng(1),
+        )
+        assert stats.rounds == 1
+        return stats.learned_reward_mean
+
+    # lambda large enough for the difference to stand above float32 rounding of the reward
+    base = first_round_reward(0.0)
+    once, twice = first_round_reward(1000.0) - base, first_round_reward(2000.0) - base
+    assert -1000.0 <= once < 0.0  # mean |a|^2 <= 1 for actions clipped to [-1, 1]
+    assert twice == pytest.approx(2.0 * once, rel=1e-3)
+
+
+def test_action_cost_must_not_be_negative():
+    with pytest.raises(ValueError, match="action_cost"):
+        IRLSettings(action_cost=-0.1)
