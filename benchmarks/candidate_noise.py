@@ -32,7 +32,6 @@ sys.path.insert(0, str(ROOT))
 from trainer.emulator import Emulator, EmulatorSettings, hidden_cost  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
 from trainer.run import open_store  # noqa: E402
-from trainer.store import get_episode  # noqa: E402
 from trainer.types import Verdict  # noqa: E402
 from trainer.worker import TransferWorker  # noqa: E402
 
@@ -80,11 +79,10 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|")
     for k in args.episodes:
-        with factory.begin() as session:
-            episode = get_episode(session, worker.run_id, k)
-        if episode is None or not episode.checkpoint_path:
-            parser.error(f"episode {k} of {args.run} has no checkpoint")
-        policy = worker._load(episode.checkpoint_path, k).model.policy
+        try:
+            policy = worker.learner_after(k).model.policy
+        except LookupError as exc:
+            parser.error(f"{args.run}: {exc}")
         det = rollout(task, sb3_actor(policy, deterministic=True), args.rollouts, rng)
         det_cost = float(np.mean([t.target_cost for t in det]))
         rows = []

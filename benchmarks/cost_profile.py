@@ -26,7 +26,6 @@ sys.path.insert(0, str(ROOT))
 from trainer.experts import basic_expert, load_experts, load_oracle  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
 from trainer.run import open_store  # noqa: E402
-from trainer.store import get_episode  # noqa: E402
 from trainer.worker import TransferWorker  # noqa: E402
 
 
@@ -53,11 +52,10 @@ def main() -> None:
     rng = np.random.default_rng(0)
     curves: list[tuple[str, dict[str, np.ndarray]]] = []
     for k in args.episodes:
-        with factory.begin() as session:
-            episode = get_episode(session, worker.run_id, k)
-        if episode is None or not episode.checkpoint_path:
-            parser.error(f"episode {k} of {args.run} has no checkpoint")
-        learner = worker._load(episode.checkpoint_path, k)
+        try:
+            learner = worker.learner_after(k)
+        except LookupError as exc:
+            parser.error(f"{args.run}: {exc}")
         act = sb3_actor(learner.model.policy, deterministic=True)
         curves.append((f"Winnow, episode {k}", profile(rollout(task, act, args.rollouts, rng))))
     oracle = sb3_actor(load_oracle(task).policy, deterministic=True)

@@ -66,7 +66,7 @@ def replay(
     config = worker.config
     with worker.factory.begin() as session:
         previous = get_episode(session, worker.run_id, index - 1)
-    learner = worker._load(previous.checkpoint_path, index - 1)  # with config's rates
+    learner = worker.learner_after(index - 1)  # with config's rates
     before, selected = hidden
     rng = np.random.default_rng([seed, index, 7])
     import torch

@@ -324,6 +324,15 @@ class TransferWorker:
             return None
         return episode
 
+    def learner_after(self, index: int) -> Learner:
+        """The learner as checkpointed at the end of episode ``index``'s training (for
+        analyses of a finished run); ``LookupError`` if that episode has no checkpoint."""
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, index)
+        if episode is None or not episode.checkpoint_path:
+            raise LookupError(f"episode {index} of run {self.run_id} has no checkpoint")
+        return self._load(episode.checkpoint_path, index)
+
     def _load(self, checkpoint_path: str, index: int) -> Learner:
         return Learner.load(
             self.data_dir / checkpoint_path,

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+import torch
 
 from tests.trainer.smoke import load_benchmark
 from trainer.config import TransferConfig
@@ -96,6 +97,11 @@ def test_pooled_selected_sets(factory, data_dir):
     assert len(worker.sets.training(3)) == sizes[1] + sizes[2]
     with pytest.raises(ValueError, match="selected_episodes"):
         _config().with_overrides(["irl.selected_episodes=0"])
+    # what the analyses of a finished run load: each episode's own checkpointed learner
+    first, second = (worker.learner_after(k).model.policy.parameters() for k in (1, 2))
+    assert not all(torch.equal(a, b) for a, b in zip(first, second, strict=True))
+    with pytest.raises(LookupError, match="episode 3 of run"):
+        worker.learner_after(3)
 
 
 def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monkeypatch):
