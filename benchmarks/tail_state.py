@@ -1,0 +1,87 @@
+"""Where a finished run's trajectories end up: its selected sets, its batches, its policy.
+
+The transfer score rates the deterministic policy; the verdicts rate noisy candidates; the
+policy imitates the accepted ones. This script prints, per episode, the mean over the last
+steps (from ``--from-step``) of some observation coordinates for three sets of
+trajectories: the episode's selected set, its whole batch of candidates (samples of the
+policy after that episode's training), and the deterministic policy after that training
+(rolled out ``--rollouts`` times). For the reacher, coordinates 6 and 7 are the fingertip's
+xy, and ``--origin`` the midpoint: the numbers are then where each set parks, off the target.
+
+    python benchmarks/tail_state.py \
+        --run benchmarks/out/transfer-k100-pool2-ac0.5/reacher-two-targets-seed1 \
+        --episodes 5 7 9 10 --dims 6 7 --from-step 30 --origin 0.1093 0 --scale 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from trainer.rollout import rollout, sb3_actor  # noqa: E402
+from trainer.run import open_store  # noqa: E402
+from trainer.store import get_episode, list_candidates  # noqa: E402
+from trainer.types import Trajectory  # noqa: E402
+from trainer.worker import TransferWorker  # noqa: E402
+
+
+def tail_mean(trajs: list[Trajectory], dims: list[int], start: int) -> np.ndarray:
+    """Mean over trajectories of each one's mean of ``obs[start:, dims]``."""
+    return np.mean([t.obs[start:, dims].mean(axis=0) for t in trajs], axis=0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", type=Path, required=True, help="data folder of a finished run")
+    parser.add_argument("--episodes", type=int, nargs="+", default=[5, 7, 9])
+    parser.add_argument("--dims", type=int, nargs="+", required=True, help="obs coordinates")
+    parser.add_argument("--from-step", type=int, default=30)
+    parser.add_argument("--origin", type=float, nargs="+", help="subtracted, one per dim")
+    parser.add_argument("--scale", type=float, default=1.0, help="multiplies the printed values")
+    parser.add_argument("--rollouts", type=int, default=20)
+    args = parser.parse_args()
+    factory = open_store(args.run)
+    worker = TransferWorker(factory, 1, labeler=None, data_dir=args.run)
+    origin = np.zeros(len(args.dims)) if args.origin is None else np.array(args.origin)
+    if origin.shape != (len(args.dims),):
+        parser.error(f"--origin needs {len(args.dims)} values, one per --dims")
+    if not 0 <= args.from_step < worker.task.horizon:
+        parser.error(f"--from-step must be in [0, {worker.task.horizon})")
+    rng = np.random.default_rng(0)
+
+    def show(values: np.ndarray) -> str:
+        return ", ".join(f"{v:+.1f}" for v in (values - origin) * args.scale)
+
+    print(
+        f"run {args.run}: mean of obs{args.dims} from step {args.from_step}, minus "
+        f"{[float(v) for v in origin]}, times {args.scale}"
+    )
+    print("| episode | selected set | all candidates | deterministic policy |")
+    print("|---|---|---|---|")
+    for k in args.episodes:
+        try:
+            learner = worker.learner_after(k)
+        except LookupError as exc:
+            parser.error(f"{args.run}: {exc}")
+        with factory.begin() as session:
+            episode = get_episode(session, worker.run_id, k)
+            records = list_candidates(session, episode.id)
+        batch = [Trajectory.load(str(worker.artifacts / c.traj_path)) for c in records]
+        selected = [t for t, _ in worker.sets.selected_of(k)]
+        act = sb3_actor(learner.model.policy, deterministic=True)
+        det = rollout(worker.task, act, args.rollouts, rng)
+        print(
+            f"| {k} | {show(tail_mean(selected, args.dims, args.from_step))} | "
+            f"{show(tail_mean(batch, args.dims, args.from_step))} | "
+            f"{show(tail_mean(det, args.dims, args.from_step))} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
