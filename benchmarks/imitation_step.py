@@ -75,7 +75,12 @@ def replay(
     budget = config.budget_settings
     train = worker.train_episode(index, learner, rng, steps=steps or budget.episode_steps)
     batch = sample_candidates(
-        worker.task, learner, candidates, rng, mirrored=config.policy.mirrored_candidates
+        worker.task,
+        learner,
+        candidates,
+        rng,
+        mirrored=config.policy.mirrored_candidates,
+        log_std=config.policy.candidate_log_std,
     )
     after = float(np.mean([hidden_cost(t) for t in batch]))
     det = evaluate(worker.task, learner, budget.eval_episodes, rng)

@@ -119,15 +119,20 @@ class TransferConfig:
             if name not in fields:
                 raise ValueError(f"--set {item!r}: {section} has no field {name!r}")
             old = getattr(current, name)
+            # An optional field (``float | None``) takes its type from its annotation.
+            annotation = str(fields[name].type)
+            optional = annotation.endswith("| None")
+            kind = annotation.removesuffix("| None").strip() if optional else type(old).__name__
             try:
-                if isinstance(old, bool):
-                    value: Any = {"true": True, "false": False}[raw.lower()]
+                if optional and raw.lower() == "none":
+                    value: Any = None
+                elif isinstance(old, bool):
+                    value = {"true": True, "false": False}[raw.lower()]
                 elif isinstance(old, tuple):
                     value = tuple(int(v) for v in raw.split(","))
                 else:
-                    value = type(old)(raw)
+                    value = {"float": float, "int": int, "str": str}.get(kind, type(old))(raw)
             except (KeyError, ValueError):
-                kind = type(old).__name__
                 raise ValueError(f"--set {item!r}: {raw!r} is not a valid {kind}") from None
             updated = dataclasses.replace(current, **{name: value})
             config = dataclasses.replace(config, **{section: updated})

@@ -60,6 +60,12 @@ class PolicySettings:
     the pair says which way of the policy's noise the person prefers (antithetic sampling,
     as in evolution strategies). Measured on the reacher (benchmarks/RESULTS.md, 3 seeds):
     no better (0.14 +- 0.28 at episode 10 against 0.34 +- 0.13), hence off."""
+    candidate_log_std: float | None = None
+    """Log std of the exploration while the K candidates are drawn (None: the policy's own,
+    as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
+    accepted half can be worse than the deterministic policy that made the batch (both the
+    reacher and HalfCheetah: benchmarks/RESULTS.md, "Candidates at other noise levels"), so
+    the verdicts can say only which way the noise should lean."""
     log_std_decay: float = 0.0
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer

@@ -176,16 +176,32 @@ def train_policy(
 
 
 def sample_candidates(
-    task: Task, learner: Learner, k: int, rng: np.random.Generator, *, mirrored: bool = False
+    task: Task,
+    learner: Learner,
+    k: int,
+    rng: np.random.Generator,
+    *,
+    mirrored: bool = False,
+    log_std: float | None = None,
 ) -> list[Trajectory]:
     """``B~_i``: K samples of the stochastic policy, with the learned cost per step (in
-    mirrored pairs when ``mirrored``: see ``PolicySettings.mirrored_candidates``)."""
-    actor = sb3_actor(learner.model.policy, deterministic=False, batch=k, mirrored=mirrored)
+    mirrored pairs when ``mirrored``: see ``PolicySettings.mirrored_candidates``), with the
+    policy's log std set to ``log_std`` while they are drawn, if given."""
+    policy = learner.model.policy
     seeds = None
     if mirrored:  # each pair shares its reset, as the actor shares its noise up to sign
         source, _ = mirrored_pairs(k)
         seeds = [int(s) for s in rng.integers(2**31, size=k - k // 2)[source]]
-    trajs = rollout(task, actor, k, rng, seeds=seeds)
+    own = policy.log_std.detach().clone()
+    try:
+        if log_std is not None:
+            with torch.no_grad():
+                policy.log_std.fill_(log_std)
+        actor = sb3_actor(policy, deterministic=False, batch=k, mirrored=mirrored)
+        trajs = rollout(task, actor, k, rng, seeds=seeds)
+    finally:
+        with torch.no_grad():
+            policy.log_std.copy_(own)
     return [
         Trajectory(
             obs=t.obs,

@@ -237,6 +237,7 @@ class TransferWorker:
             budget.candidates,
             rng,
             mirrored=self.config.policy.mirrored_candidates,
+            log_std=self.config.policy.candidate_log_std,
         )
         episode_dir = self.artifacts / "episodes" / str(index)
         creates = self._save_candidates(episode_dir, candidates)

@@ -152,3 +152,49 @@ def test_action_cost_charges_the_squared_actions_in_the_reward():
 def test_action_cost_must_not_be_negative():
     with pytest.raises(ValueError, match="action_cost"):
         IRLSettings(action_cost=-0.1)
+
+
+def test_candidates_can_be_drawn_at_their_own_noise():
+    """``policy.candidate_log_std``: the batch's first actions lie within that noise of the
+    deterministic action, and the policy keeps its own log std for PPO."""
+    from trainer.transfer import sample_candidates
+
+    learner, _ = _learner()
+    policy = learner.model.policy
+    own = policy.log_std.detach().clone()
+
+    def first_deviation(log_std: float | None) -> float:
+        batch = sample_candidates(TASK, learner, 16, np.random.default_rng(3), log_std=log_std)
+        starts = torch.as_tensor(np.stack([t.obs[0] for t in batch]))
+        with torch.no_grad():
+            mean = policy._predict(starts, deterministic=True).numpy()
+        return float(np.abs(np.stack([t.actions[0] for t in batch]) - mean).mean())
+
+    wide, narrow = first_deviation(None), first_deviation(own.mean().item() - 3.0)
+    assert 0 < narrow < wide / 10  # e^-3 of the noise: about a twentieth
+    assert torch.equal(policy.log_std.detach(), own)
+
+
+def test_worker_draws_candidates_at_the_configured_noise(factory, data_dir, monkeypatch):
+    import trainer.worker
+    from trainer.config import TransferConfig
+    from trainer.emulator import Emulator, EmulatorSettings
+    from trainer.labelers import EmulatorLabeler
+    from trainer.run import resume_or_create
+    from trainer.worker import TransferWorker
+
+    seen = []
+    real = trainer.worker.sample_candidates
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["log_std"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(trainer.worker, "sample_candidates", spy)
+    config = TransferConfig(task=TASK.name, budget="smoke", render=False).with_overrides(
+        ["policy.candidate_log_std=-4.5"]
+    )
+    run = resume_or_create(factory, config, data_dir)
+    emulator = Emulator(EmulatorSettings(temperature=1.0), np.random.default_rng(0))
+    TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir).run_all()
+    assert seen == [-4.5] * config.budget_settings.max_episodes

@@ -340,6 +340,12 @@ def test_config_overrides():
     for bad in ("policy.nope=1", "render=1", "irl.grad_penalty=abc"):
         with pytest.raises(ValueError, match="--set"):
             _config().with_overrides([bad])
+    # an optional field (None by default) takes the type of its annotation, or none
+    noisy = _config().with_overrides(["policy.candidate_log_std=-3.25"])
+    assert noisy.policy.candidate_log_std == -3.25
+    assert noisy.with_overrides(["policy.candidate_log_std=none"]).policy.candidate_log_std is None
+    with pytest.raises(ValueError, match="not a valid float"):
+        _config().with_overrides(["policy.candidate_log_std=wide"])
 
 
 def test_pause_between_episodes_is_respected(factory, data_dir):
