@@ -31,9 +31,8 @@ sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import Emulator, EmulatorSettings, hidden_cost  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import open_store  # noqa: E402
+from trainer.run import finished_run  # noqa: E402
 from trainer.types import Verdict  # noqa: E402
-from trainer.worker import TransferWorker  # noqa: E402
 
 
 def judge_batch(trajs, emulator: Emulator) -> dict[str, float]:
@@ -63,8 +62,10 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
-    factory = open_store(args.run)
-    worker = TransferWorker(factory, 1, labeler=None, data_dir=args.run)
+    try:
+        worker = finished_run(args.run)
+    except LookupError as exc:
+        parser.error(str(exc))
     task = worker.task
     rng = np.random.default_rng(0)
     emulator = Emulator(EmulatorSettings(temperature=task.emulator_temperature), rng)

@@ -25,8 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from trainer.experts import basic_expert, load_experts, load_oracle  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import open_store  # noqa: E402
-from trainer.worker import TransferWorker  # noqa: E402
+from trainer.run import finished_run  # noqa: E402
 
 
 def profile(trajs) -> dict[str, np.ndarray]:
@@ -46,8 +45,10 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
-    factory = open_store(args.run)
-    worker = TransferWorker(factory, 1, labeler=None, data_dir=args.run)
+    try:
+        worker = finished_run(args.run)
+    except LookupError as exc:
+        parser.error(str(exc))
     task = worker.task
     rng = np.random.default_rng(0)
     curves: list[tuple[str, dict[str, np.ndarray]]] = []

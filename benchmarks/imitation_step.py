@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import hidden_cost  # noqa: E402
-from trainer.run import open_store  # noqa: E402
+from trainer.run import finished_run  # noqa: E402
 from trainer.store import get_episode, list_candidates, selected_candidates  # noqa: E402
 from trainer.transfer import evaluate, sample_candidates  # noqa: E402
 from trainer.types import Trajectory  # noqa: E402
@@ -114,7 +114,10 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
-    worker = TransferWorker(open_store(args.run), 1, labeler=None, data_dir=args.run)
+    try:
+        worker = finished_run(args.run)
+    except LookupError as exc:
+        parser.error(str(exc))
     config = worker.config.with_overrides(overrides)
     original = worker.config.irl
     if (config.irl.hidden, config.irl.state_only) != (original.hidden, original.state_only):

@@ -25,10 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import open_store  # noqa: E402
+from trainer.run import finished_run  # noqa: E402
 from trainer.store import get_episode, list_candidates  # noqa: E402
 from trainer.types import Trajectory  # noqa: E402
-from trainer.worker import TransferWorker  # noqa: E402
 
 
 def tail_mean(trajs: list[Trajectory], dims: list[int], start: int) -> np.ndarray:
@@ -46,8 +45,11 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=1.0, help="multiplies the printed values")
     parser.add_argument("--rollouts", type=int, default=20)
     args = parser.parse_args()
-    factory = open_store(args.run)
-    worker = TransferWorker(factory, 1, labeler=None, data_dir=args.run)
+    try:
+        worker = finished_run(args.run)
+    except LookupError as exc:
+        parser.error(str(exc))
+    factory = worker.factory
     origin = np.zeros(len(args.dims)) if args.origin is None else np.array(args.origin)
     if origin.shape != (len(args.dims),):
         parser.error(f"--origin needs {len(args.dims)} values, one per --dims")

@@ -22,10 +22,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trainer.run import open_store  # noqa: E402
+from trainer.run import finished_run  # noqa: E402
 from trainer.store import effective_verdicts, get_episode, list_candidates, majority  # noqa: E402
 from trainer.types import Trajectory, Verdict  # noqa: E402
-from trainer.worker import TransferWorker  # noqa: E402
 
 
 def split_row(trajs: list[Trajectory], verdicts: list[Verdict | None], split: int) -> dict:
@@ -58,8 +57,11 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, nargs="+", default=[3, 6, 9])
     parser.add_argument("--split", type=int, default=15, help="first step of the second part")
     args = parser.parse_args()
-    factory = open_store(args.run)
-    worker = TransferWorker(factory, 1, labeler=None, data_dir=args.run)
+    try:
+        worker = finished_run(args.run)
+    except LookupError as exc:
+        parser.error(str(exc))
+    factory = worker.factory
     if not 0 < args.split < worker.task.horizon:
         parser.error(f"--split must be between 1 and {worker.task.horizon - 1}")
     print(f"run {args.run}: C_h of steps [0, {args.split}) and [{args.split}, end)")

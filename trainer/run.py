@@ -23,6 +23,7 @@ from trainer.store import (
     session_factory,
     sqlite_url,
 )
+from trainer.store.engine import DB_FILENAME
 from trainer.tasks import get_task
 from trainer.types import EpisodeState, RunState
 from trainer.worker import TransferWorker
@@ -33,6 +34,19 @@ log = logging.getLogger(__name__)
 def open_store(data_dir: Path, url: str | None = None) -> sessionmaker[Session]:
     """The store of a data folder (SQLite file by default, any SQLAlchemy URL otherwise)."""
     return session_factory(make_engine(url or sqlite_url(data_dir)))
+
+
+def finished_run(data_dir: Path) -> TransferWorker:
+    """A worker without a labeler over the one run of a data folder, for analyses of it (its
+    checkpoints, selected sets, batches); ``LookupError`` unless there is exactly one."""
+    if not (data_dir / DB_FILENAME).exists():
+        raise LookupError(f"{data_dir} has no store ({DB_FILENAME})")
+    factory = open_store(data_dir)
+    with factory.begin() as session:
+        runs = list_runs(session)
+    if len(runs) != 1:
+        raise LookupError(f"{data_dir} holds {len(runs)} runs; these analyses read one")
+    return TransferWorker(factory, runs[0].id, labeler=None, data_dir=data_dir)
 
 
 def resume_or_create(

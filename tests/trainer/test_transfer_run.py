@@ -453,3 +453,17 @@ def test_learning_rate_decays_per_episode_when_set(factory, data_dir):
     assert [g["lr"] for g in learner.model.policy.optimizer.param_groups] == [pytest.approx(1e-4)]
     with pytest.raises(ValueError, match="learning_rate_decay"):
         _config().with_overrides(["policy.learning_rate_decay=0"])
+
+
+@pytest.mark.sqlite_only
+def test_finished_run_opens_a_data_folders_one_run(factory, data_dir, tmp_path):
+    """What the analyses under benchmarks/ open: the one run of a data folder's SQLite store."""
+    from trainer.run import finished_run
+
+    with pytest.raises(LookupError, match="no store"):
+        finished_run(tmp_path / "empty")
+    run = resume_or_create(factory, _config(), data_dir)
+    assert finished_run(data_dir).run_id == run.id
+    resume_or_create(factory, _config(seed=5), data_dir)
+    with pytest.raises(LookupError, match="holds 2 runs"):
+        finished_run(data_dir)
