@@ -42,7 +42,9 @@ def main() -> None:
         mean = [r["score_mean"] for r in rows]
         lo = [r["score_mean"] - r["score_std"] for r in rows]
         hi = [r["score_mean"] + r["score_std"] for r in rows]
-        ax.plot(ep, mean, "o-", color=f"C{i}", ms=3, label=f"{label} ({summary['seeds']} seeds)")
+        counted = f"{summary['seeds']} seeds"
+        legend = label if counted in label else f"{label} ({counted})"
+        ax.plot(ep, mean, "o-", color=f"C{i}", ms=3, label=legend)
         ax.fill_between(ep, lo, hi, color=f"C{i}", alpha=0.12)
     ax.axhline(1.0, color="green", ls="--", label="oracle")
     ax.axhline(0.9, color="green", ls=":", lw=0.8, label="the bar (0.9)")
