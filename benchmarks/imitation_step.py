@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trainer.emulator import hidden_cost  # noqa: E402
+from trainer.policy import candidate_log_std  # noqa: E402
 from trainer.run import finished_run  # noqa: E402
 from trainer.store import get_episode, list_candidates, selected_candidates  # noqa: E402
 from trainer.transfer import evaluate, sample_candidates  # noqa: E402
@@ -80,7 +81,7 @@ def replay(
         candidates,
         rng,
         mirrored=config.policy.mirrored_candidates,
-        log_std=config.policy.candidate_log_std,
+        log_std=candidate_log_std(config.policy, index),
     )
     after = float(np.mean([hidden_cost(t) for t in batch]))
     det = evaluate(worker.task, learner, budget.eval_episodes, rng)

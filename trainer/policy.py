@@ -66,6 +66,11 @@ class PolicySettings:
     accepted half can be worse than the deterministic policy that made the batch (both the
     reacher and HalfCheetah: benchmarks/RESULTS.md, "Candidates at other noise levels"), so
     the verdicts can say only which way the noise should lean."""
+    candidate_log_std_from: int = 1
+    """First episode whose candidates are drawn at ``candidate_log_std``; those of the
+    episodes before it at the policy's own noise. Wide first batches tell the directions
+    apart (on HalfCheetah narrow candidates of a forward runner all run forward), narrower
+    later ones the speeds within the direction the verdicts chose."""
     log_std_decay: float = 0.0
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer
@@ -87,11 +92,20 @@ class PolicySettings:
     function would push the policy in arbitrary directions."""
 
     def __post_init__(self) -> None:
+        if self.candidate_log_std_from < 1:
+            raise ValueError(
+                f"candidate_log_std_from is an episode (from 1), got {self.candidate_log_std_from}"
+            )
         if self.mirrored_candidates and not self.use_sde:
             raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")
         if not 0.0 < self.learning_rate_decay <= 1.0:
             decay = self.learning_rate_decay
             raise ValueError(f"learning_rate_decay must be in (0, 1], got {decay}")
+
+
+def candidate_log_std(settings: PolicySettings, episode: int) -> float | None:
+    """Log std at which episode ``episode``'s candidates are drawn (None: the policy's own)."""
+    return settings.candidate_log_std if episode >= settings.candidate_log_std_from else None
 
 
 def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:

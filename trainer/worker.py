@@ -24,7 +24,7 @@ from trainer.config import TransferConfig
 from trainer.episode_sets import EpisodeSets
 from trainer.experts import load_demos, shipped_dir
 from trainer.labelers import Labeler
-from trainer.policy import set_episode_learning_rate, set_episode_std
+from trainer.policy import candidate_log_std, set_episode_learning_rate, set_episode_std
 from trainer.store import (
     CandidateCreate,
     EpisodeRecord,
@@ -237,7 +237,7 @@ class TransferWorker:
             budget.candidates,
             rng,
             mirrored=self.config.policy.mirrored_candidates,
-            log_std=self.config.policy.candidate_log_std,
+            log_std=candidate_log_std(self.config.policy, index),
         )
         episode_dir = self.artifacts / "episodes" / str(index)
         creates = self._save_candidates(episode_dir, candidates)

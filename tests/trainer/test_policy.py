@@ -175,7 +175,7 @@ def test_candidates_can_be_drawn_at_their_own_noise():
     assert torch.equal(policy.log_std.detach(), own)
 
 
-def test_worker_draws_candidates_at_the_configured_noise(factory, data_dir, monkeypatch):
+def test_worker_draws_candidates_at_the_set_noise_from_its_episode(factory, data_dir, monkeypatch):
     import trainer.worker
     from trainer.config import TransferConfig
     from trainer.emulator import Emulator, EmulatorSettings
@@ -192,9 +192,19 @@ def test_worker_draws_candidates_at_the_configured_noise(factory, data_dir, monk
 
     monkeypatch.setattr(trainer.worker, "sample_candidates", spy)
     config = TransferConfig(task=TASK.name, budget="smoke", render=False).with_overrides(
-        ["policy.candidate_log_std=-4.5"]
+        ["policy.candidate_log_std=-4.5", "policy.candidate_log_std_from=2"]
     )
     run = resume_or_create(factory, config, data_dir)
     emulator = Emulator(EmulatorSettings(temperature=1.0), np.random.default_rng(0))
     TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir).run_all()
-    assert seen == [-4.5] * config.budget_settings.max_episodes
+    assert seen == [None] + [-4.5] * (config.budget_settings.max_episodes - 1)
+
+
+def test_candidate_noise_can_start_at_a_later_episode():
+    from trainer.policy import PolicySettings, candidate_log_std
+
+    settings = PolicySettings(candidate_log_std=-3.0, candidate_log_std_from=3)
+    assert [candidate_log_std(settings, i) for i in (1, 2, 3, 4)] == [None, None, -3.0, -3.0]
+    assert candidate_log_std(PolicySettings(), 5) is None
+    with pytest.raises(ValueError, match="candidate_log_std_from"):
+        PolicySettings(candidate_log_std_from=0)
