@@ -78,11 +78,11 @@ def main() -> None:
         torch.manual_seed(args.seed)
         cost = evaluate(task, learner, args.rollouts, rng).target_cost
         print(f"| {label} | 0 | {cost:.1f} | {score(cost):.2f} |", flush=True)
-        done = 0
-        while done < args.steps:
+        start = learner.model.num_timesteps
+        while (done := learner.model.num_timesteps - start) < args.steps:
             chunk = min(args.every, args.steps - done)
             train_policy(learner, training, steps=chunk, irl=config.irl, rng=rng)
-            done += chunk
+            done = learner.model.num_timesteps - start  # whole PPO rollouts
             cost = evaluate(task, learner, args.rollouts, rng).target_cost
             print(f"| {label} | {done} | {cost:.1f} | {score(cost):.2f} |", flush=True)
         state = learner.cost.state_dict()
