@@ -32,7 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.transfer import episodes  # noqa: E402
+from benchmarks.transfer import _finished, episodes  # noqa: E402
 from trainer.experts import basic_expert, load_experts, load_oracle, noisy, shipped_dir  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
 from trainer.tasks import Task, get_task  # noqa: E402
@@ -90,9 +90,13 @@ def main() -> None:
     folders = []
     for item in args.runs:
         label, sep, folder = item.rpartition("=")
-        seeds = sorted(Path(folder).glob(f"{args.task}-seed*"))
+        found = sorted(Path(folder).glob(f"{args.task}-seed*"))
+        seeds = [d for d in found if _finished(d)]
         if not sep or not seeds:
-            parser.error(f"{item!r}: expected LABEL=DIR with {args.task}-seed* folders in DIR")
+            parser.error(f"{item!r}: expected LABEL=DIR with finished {args.task}-seed* runs")
+        if len(seeds) < len(found):
+            left = ", ".join(d.name for d in found if d not in seeds)
+            print(f"{label}: left out, not finished: {left}")
         for seed_dir in seeds:
             try:
                 problem = learner_noise_problem(task, run_config(seed_dir))
