@@ -105,19 +105,25 @@ TASK = register(
         # the backward expert's -2361 (step 0 of the oracle curve in experts.json; see
         # benchmarks/RESULTS.md, "HalfCheetah task, third version").
         oracle_init_mode=1,
-        # Plain Gaussian exploration of the demos' own std (0.3), not gSDE: D's pi(a | s)
-        # then rates B_0's actions by the noise that made them, and the candidates still
-        # differ in where they go, by direction. Measured, 3 seeds (RESULTS.md, "HalfCheetah
-        # with a learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against
-        # gSDE's -0.12 +- 0.07. Without the -log pi reward term that such a learner drops
+        # Plain Gaussian exploration of the demos' own std, not gSDE: D's pi(a | s) then
+        # rates B_0's actions by the noise that made them, and the candidates still differ
+        # in where they go, by direction. Measured, 3 seeds (RESULTS.md, "HalfCheetah with a
+        # learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against gSDE's
+        # -0.12 +- 0.07. Without the -log pi reward term that such a learner drops
         # (gaussian_exploration), 0.54 +- 0.01 ("HalfCheetah without the -log pi term").
-        learner_overrides=gaussian_exploration(Task.demo_noise_std),
+        # Std 0.1 for both, not the default 0.3: a learner at 0.3 learns a gait that runs
+        # well under that noise (as well as the oracle does under it) and whose mean is slow;
+        # at 0.1 it ends at 0.70 +- 0.10 against 0.53 +- 0.06 (6 seeds each; 0.05: 0.21 +-
+        # 0.20 on 3), still climbing ("HalfCheetah: the policy under its own noise").
+        demo_noise_std=0.1,
+        learner_overrides=gaussian_exploration(0.1),
         renderer="trainer.tasks.halfcheetah:make_renderer",
-        # C_h of the shipped demos (benchmarks/experts.py): forward 314 to 437, backward -904
-        # to -578 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with T = 100,
-        # a forward demo next to a backward one (C_h at least 892 higher) is accepted with
-        # p < 1e-3, and a backward runner 1 m/s slower than the batch's best (C_h 200 higher)
-        # with p = exp(-2) = 0.14: the verdicts rank speed as well as direction.
+        # C_h of the shipped demos (benchmarks/experts.py): forward 470 to 620, backward
+        # -1168 to -987 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
+        # T = 100, a forward demo next to a backward one (C_h at least 1,457 higher) is
+        # accepted with p < 1e-6, and a backward runner 1 m/s slower than the batch's best
+        # (C_h 200 higher) with p = exp(-2) = 0.14: the verdicts rank speed as well as
+        # direction.
         emulator_temperature=100.0,
         # The repo's PPO defaults (no observation normalization in this code path). The
         # backward expert gained 5 % from 2M to 4M steps, close to its plateau (learning
