@@ -15,6 +15,27 @@ import json
 from pathlib import Path
 
 
+def save_score_figure(fig, ax, png: Path, *, title: str, ylabel: str, legend: str) -> None:
+    """The reference lines (oracle, the bar, basic expert), axes and legend of a transfer
+    score figure, written to ``png``."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    ax.axhline(1.0, color="green", ls="--", label="oracle")
+    ax.axhline(0.9, color="green", ls=":", lw=0.8, label="the bar (0.9)")
+    ax.axhline(0.0, color="grey", ls=":", label="basic expert")
+    ax.set_xlabel("episode")
+    ax.set_ylabel(ylabel)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc=legend)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", required=True)
@@ -33,7 +54,6 @@ def main() -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
     for i, (label, summary) in enumerate(runs):
@@ -46,19 +66,14 @@ def main() -> None:
         legend = label if counted in label else f"{label} ({counted})"
         ax.plot(ep, mean, "o-", color=f"C{i}", ms=3, label=legend)
         ax.fill_between(ep, lo, hi, color=f"C{i}", alpha=0.12)
-    ax.axhline(1.0, color="green", ls="--", label="oracle")
-    ax.axhline(0.9, color="green", ls=":", lw=0.8, label="the bar (0.9)")
-    ax.axhline(0.0, color="grey", ls=":", label="basic expert")
-    ax.set_xlabel("episode")
-    ax.set_ylabel("transfer score (deterministic policy)")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title(f"{args.task}: mean +- std over seeds")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    args.png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.png)
-    plt.close(fig)
+    save_score_figure(
+        fig,
+        ax,
+        args.png,
+        title=f"{args.task}: mean +- std over seeds",
+        ylabel="transfer score (deterministic policy)",
+        legend="lower left",
+    )
 
     n = max(len(s["rows"]) for _, s in runs)
     print("| setting | " + " | ".join(str(i) for i in range(1, n + 1)) + " |")

@@ -32,6 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.compare import save_score_figure  # noqa: E402
 from benchmarks.transfer import _finished, episodes  # noqa: E402
 from trainer.experts import basic_expert, load_experts, load_oracle, noisy, shipped_dir  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
@@ -149,7 +150,6 @@ def main() -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
     for i, (label, n, det_score, sto_score) in enumerate(results):
@@ -158,19 +158,14 @@ def main() -> None:
             mean, std = score.mean(axis=0), score.std(axis=0)
             ax.plot(ep, mean, style, color=f"C{i}", ms=3, label=f"{label}, {kind} ({n} seeds)")
             ax.fill_between(ep, mean - std, mean + std, color=f"C{i}", alpha=0.1)
-    ax.axhline(1.0, color="green", ls="--", label="oracle")
-    ax.axhline(0.9, color="green", ls=":", lw=0.8, label="the bar (0.9)")
-    ax.axhline(0.0, color="grey", ls=":", label="basic expert")
-    ax.set_xlabel("episode")
-    ax.set_ylabel("transfer score")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title(f"{args.task}: the policy with and without its noise (mean +- std over seeds)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    args.png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.png)
-    plt.close(fig)
+    save_score_figure(
+        fig,
+        ax,
+        args.png,
+        title=f"{args.task}: the policy with and without its noise (mean +- std over seeds)",
+        ylabel="transfer score",
+        legend="lower right",
+    )
     print(f"figure: {args.png}")
 
 
