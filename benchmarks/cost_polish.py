@@ -15,7 +15,6 @@ policy's true target cost and transfer score every ``--every`` steps.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trainer.experts import shipped_dir  # noqa: E402
+from trainer.report import shipped_references  # noqa: E402
 from trainer.run import finished_run  # noqa: E402
 from trainer.transfer import evaluate, train_policy  # noqa: E402
 
@@ -49,16 +48,16 @@ def main() -> None:
     if config.policy.learn_std:
         parser.error(f"{args.run}: its learner learns its std; this script fixes it")
     index = args.episode or config.budget_settings.max_episodes
-    ref = json.loads((shipped_dir(task) / "experts.json").read_text())
-    basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
-
-    def score(cost: float) -> float:
-        return (basic - cost) / (basic - oracle)
-
+    refs = shipped_references(task)
+    if refs is None:
+        parser.error(
+            f"{task.name} has no shipped experts.json (run `winnow demos --task {task.name}`)"
+        )
     try:
-        own = worker.learner_after(index).model.policy.log_std.mean().item()
+        learner = worker.learner_after(index)
     except LookupError as exc:
         parser.error(str(exc))
+    own = learner.model.policy.log_std.mean().item()
     training = [t for t, _ in worker.sets.training(index + 1)]
     print(f"{args.run}, the learner after episode {index} (its log std {own:.3f})\n")
     print("| log std | steps | deterministic target cost | score |")
@@ -66,25 +65,25 @@ def main() -> None:
     import torch
 
     for log_std in (None, *args.log_stds):
-        learner = worker.learner_after(index)
+        if log_std is not None:  # the baseline trained the first load; each level starts afresh
+            learner = worker.learner_after(index)
+            with torch.no_grad():
+                learner.model.policy.log_std.fill_(log_std)
         for group in learner.cost_optimizer.param_groups:
             group["lr"] = 0.0  # D's steps leave the cost as it is (AdamW's decay included)
         frozen = {k: v.clone() for k, v in learner.cost.state_dict().items()}
-        if log_std is not None:
-            with torch.no_grad():
-                learner.model.policy.log_std.fill_(log_std)
         label = f"{own:.3f} (own)" if log_std is None else f"{log_std:.3f}"
         rng = np.random.default_rng([args.seed, index])
         torch.manual_seed(args.seed)
         cost = evaluate(task, learner, args.rollouts, rng).target_cost
-        print(f"| {label} | 0 | {cost:.1f} | {score(cost):.2f} |", flush=True)
+        print(f"| {label} | 0 | {cost:.1f} | {refs.score(cost):.2f} |", flush=True)
         start = learner.model.num_timesteps
         while (done := learner.model.num_timesteps - start) < args.steps:
             chunk = min(args.every, args.steps - done)
             train_policy(learner, training, steps=chunk, irl=config.irl, rng=rng)
             done = learner.model.num_timesteps - start  # whole PPO rollouts
             cost = evaluate(task, learner, args.rollouts, rng).target_cost
-            print(f"| {label} | {done} | {cost:.1f} | {score(cost):.2f} |", flush=True)
+            print(f"| {label} | {done} | {cost:.1f} | {refs.score(cost):.2f} |", flush=True)
         state = learner.cost.state_dict()
         assert all(torch.equal(frozen[k], state[k]) for k in frozen), "the cost changed"
 

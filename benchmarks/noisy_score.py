@@ -22,7 +22,6 @@ refused with the reason.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -33,47 +32,45 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.compare import save_score_figure  # noqa: E402
-from benchmarks.transfer import _finished, episodes  # noqa: E402
-from trainer.experts import basic_expert, load_experts, load_oracle, noisy, shipped_dir  # noqa: E402
+from benchmarks.transfer import episodes, finished  # noqa: E402
+from trainer.experts import basic_expert, load_experts, load_oracle, noisy  # noqa: E402
+from trainer.policy import PolicySettings  # noqa: E402
+from trainer.report import References, shipped_references  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
+from trainer.run import finished_run  # noqa: E402
 from trainer.tasks import Task, get_task  # noqa: E402
 
 
-def learner_noise_problem(task: Task, config: dict) -> str | None:
+def learner_noise_problem(task: Task, policy: PolicySettings) -> str | None:
     """Why a run's learner does not explore with the demos' fixed Gaussian noise, or None."""
-    policy = config["policy"]
-    if policy["use_sde"]:
+    if policy.use_sde:
         return "it explores with gSDE"
-    if policy["learn_std"] or policy["log_std_decay"]:
+    if policy.learn_std or policy.log_std_decay:
         return "its noise changes during the run"
-    std = math.exp(policy["log_std_init"])
+    std = math.exp(policy.log_std_init)
     if not math.isclose(std, task.demo_noise_std, rel_tol=1e-3):
         return f"its noise std is {std:.3f}, the demos' {task.demo_noise_std}"
     return None
 
 
-def noisy_references(task: Task, n: int, seed: int) -> tuple[tuple[float, float], ...]:
-    """Mean true target cost, and its standard error, of the basic expert and of the oracle
-    with the demos' noise."""
+def noisy_references(task: Task, n: int, seed: int) -> tuple[References, tuple[float, float], str]:
+    """The basic expert and the oracle with the demos' noise: their mean true target costs,
+    the standard errors of those, and the oracle's own std per action (what PPO left it)."""
     rng = np.random.default_rng(seed)
     noise = task.demo_noise_std
     acts = basic_expert(task, load_experts(task), n, noise_std=noise, rng=rng)
-    basic = rollout(task, acts, n, rng)
-    oracle_mean = sb3_actor(load_oracle(task).policy, deterministic=True)
-    oracle = rollout(task, noisy(oracle_mean, noise, rng), n, rng)
-
-    def mean_se(trajs) -> tuple[float, float]:
-        costs = np.array([t.target_cost for t in trajs])
-        return float(costs.mean()), float(costs.std() / np.sqrt(len(costs)))
-
-    return mean_se(basic), mean_se(oracle)
-
-
-def run_config(seed_dir: Path) -> dict:
-    configs = sorted(seed_dir.glob("runs/*/config.json"))
-    if len(configs) != 1:
-        raise LookupError(f"{seed_dir}: expected one run, found {len(configs)}")
-    return json.loads(configs[0].read_text())
+    basic = np.array([t.target_cost for t in rollout(task, acts, n, rng)])
+    oracle_policy = load_oracle(task).policy
+    oracle_mean = sb3_actor(oracle_policy, deterministic=True)
+    oracle = np.array(
+        [t.target_cost for t in rollout(task, noisy(oracle_mean, noise, rng), n, rng)]
+    )
+    own_std = oracle_policy.log_std.detach().exp().numpy()
+    return (
+        References(basic_expert=float(basic.mean()), oracle=float(oracle.mean())),
+        (float(basic.std() / np.sqrt(n)), float(oracle.std() / np.sqrt(n))),
+        f"{own_std.min():.2f}-{own_std.max():.2f}",
+    )
 
 
 def main() -> None:
@@ -92,7 +89,7 @@ def main() -> None:
     for item in args.runs:
         label, sep, folder = item.rpartition("=")
         found = sorted(Path(folder).glob(f"{args.task}-seed*"))
-        seeds = [d for d in found if _finished(d)]
+        seeds = [d for d in found if finished(d)]
         if not sep or not seeds:
             parser.error(f"{item!r}: expected LABEL=DIR with finished {args.task}-seed* runs")
         if len(seeds) < len(found):
@@ -100,24 +97,25 @@ def main() -> None:
             print(f"{label}: left out, not finished: {left}")
         for seed_dir in seeds:
             try:
-                problem = learner_noise_problem(task, run_config(seed_dir))
+                problem = learner_noise_problem(task, finished_run(seed_dir).config.policy)
             except LookupError as exc:
                 parser.error(str(exc))
             if problem:
                 parser.error(f"{seed_dir}: the noisy score does not apply, {problem}")
         folders.append((label, seeds))
 
-    ref = json.loads((shipped_dir(task) / "experts.json").read_text())
-    basic_det, oracle_det = ref["basic_target_cost"], ref["oracle_target_cost"]
-    (basic_noisy, basic_se), (oracle_noisy, oracle_se) = noisy_references(
-        task, args.rollouts, args.seed
-    )
+    det_refs = shipped_references(task)
+    if det_refs is None:
+        parser.error(
+            f"{task.name} has no shipped experts.json (run `winnow demos --task {task.name}`)"
+        )
+    noisy_refs, (basic_se, oracle_se), oracle_std = noisy_references(task, args.rollouts, args.seed)
     print(
         f"references (true target cost; noisy: {args.rollouts} rollouts each here, noise std "
-        f"{task.demo_noise_std}, +- one standard error): basic expert {basic_det:.1f} "
-        f"deterministic, {basic_noisy:.1f} +- {basic_se:.1f} noisy; oracle {oracle_det:.1f} "
-        f"deterministic, {oracle_noisy:.1f} +- {oracle_se:.1f} noisy "
-        f"(experts.json: {ref['oracle_target_cost_noisy']:.1f})\n"
+        f"{task.demo_noise_std}, +- one standard error): basic expert {det_refs.basic_expert:.1f} "
+        f"deterministic, {noisy_refs.basic_expert:.1f} +- {basic_se:.1f} noisy; oracle "
+        f"{det_refs.oracle:.1f} deterministic, {noisy_refs.oracle:.1f} +- {oracle_se:.1f} noisy "
+        f"(the oracle's own std: {oracle_std})\n"
     )
 
     results = []
@@ -128,8 +126,7 @@ def main() -> None:
         sto = np.array(
             [[e["evaluation"]["target_cost_stochastic"] for e in r[:n_ep]] for r in runs]
         )
-        det_score = (basic_det - det) / (basic_det - oracle_det)
-        sto_score = (basic_noisy - sto) / (basic_noisy - oracle_noisy)
+        det_score, sto_score = det_refs.score(det), noisy_refs.score(sto)
         results.append((label, len(seeds), det_score, sto_score))
         print(f"{label} ({len(seeds)} seeds)\n")
         print("| episode | deterministic score | noisy score | noisy target cost |")

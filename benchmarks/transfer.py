@@ -45,7 +45,7 @@ def run_one(
     task: str, seed: int, out: Path, *, budget: str, render: bool, extra: list[str]
 ) -> Path:
     data = out / f"{task}-seed{seed}"
-    if _finished(data):
+    if finished(data):
         log.info("%s seed %d: finished earlier, reusing it", task, seed)
         return data
     cmd = [
@@ -81,7 +81,8 @@ def run_one(
     return data
 
 
-def _finished(data: Path) -> bool:
+def finished(data: Path) -> bool:
+    """Whether the data folder's store holds a finished run."""
     if not (data / "winnow.db").exists():
         return False
     with sqlite3.connect(data / "winnow.db") as db:

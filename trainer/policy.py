@@ -68,9 +68,9 @@ class PolicySettings:
     the verdicts can say only which way the noise should lean."""
     candidate_log_std_from: int = 1
     """First episode whose candidates are drawn at ``candidate_log_std``; those of the
-    episodes before it at the policy's own noise. Wide first batches tell the directions
-    apart (on HalfCheetah narrow candidates of a forward runner all run forward), narrower
-    later ones the speeds within the direction the verdicts chose. Measured there (6 seeds,
+    episodes before it at the policy's own noise. Wide first batches can tell the directions
+    apart (narrow candidates of a policy that runs one way all run that way), narrower later
+    ones the speeds within the direction the verdicts chose. Measured there (6 seeds,
     log std -2.5 from episode 2, benchmarks/RESULTS.md): every seed runs backward, the
     mean level with the policy's own noise (0.55 against 0.53 at episode 10), hence off."""
     log_std_decay: float = 0.0
