@@ -205,10 +205,9 @@ def baselines_section(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from trainer.experts import shipped_dir
+    from trainer.report import shipped_references
 
-    ref = json.loads((shipped_dir(get_task(task_name)) / "experts.json").read_text())
-    basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
+    references = shipped_references(get_task(task_name))
     fig, ax = plt.subplots(figsize=(7.5, 4), dpi=100)
     lines = [
         f"### {task_name}: PPO on the true target cost vs transfer from verdicts",
@@ -229,7 +228,7 @@ def baselines_section(
         mean, std = costs.mean(0), costs.std(0)
         ax.plot(x, -mean, color=colour, label=f"{label} ({seeds} seeds)")
         ax.fill_between(x, -mean - std, -mean + std, color=colour, alpha=0.15)
-        score = (basic - mean) / (basic - oracle)
+        score = references.score(mean)
         reach = next((int(s) for s, v in zip(x, score, strict=True) if v >= 0.9), None)
         lines.append(
             f"| {label} | the true c_tar | {mean[-1]:.2f} +- {std[-1]:.2f} | "
@@ -249,8 +248,8 @@ def baselines_section(
             f"{mean[-1]:.2f} +- {std[-1]:.2f} | {score.max():.2f} | "
             f"{reach if reach is not None else 'not reached'} |"
         )
-    ax.axhline(-oracle, color="green", ls="--", label="oracle")
-    ax.axhline(-basic, color="grey", ls=":", label="basic expert")
+    ax.axhline(-references.oracle, color="green", ls="--", label="oracle")
+    ax.axhline(-references.basic_expert, color="grey", ls=":", label="basic expert")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("target return (-C_tar)")
     ax.set_title(task_name)
@@ -268,7 +267,7 @@ def baselines_section(
 
 
 def sloppy(args: argparse.Namespace) -> None:
-    from trainer.experts import shipped_dir
+    from trainer.report import shipped_references
 
     t0 = time.perf_counter()
     task = get_task(args.task)
@@ -328,11 +327,10 @@ def sloppy(args: argparse.Namespace) -> None:
     print()
     print("| teacher | seed | score per episode |")
     print("|---|---|---|")
-    ref = json.loads((shipped_dir(task) / "experts.json").read_text())
-    basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
+    references = shipped_references(task)
     for (name, seed), (_, episodes) in zip(jobs, results, strict=True):
         costs = np.array([e["evaluation"]["target_cost"] for e in episodes])
-        scores = " ".join(f"{v:.2f}" for v in (basic - costs) / (basic - oracle))
+        scores = " ".join(f"{v:.2f}" for v in references.score(costs))
         print(f"| {name} | {seed} | {scores} |")
 
 

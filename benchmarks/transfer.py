@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from trainer.config import BUDGETS  # noqa: E402
 from trainer.experts import oracle_start, shipped_dir  # noqa: E402
+from trainer.report import shipped_references  # noqa: E402
 from trainer.tasks import get_task  # noqa: E402
 
 log = logging.getLogger("benchmarks.transfer")
@@ -139,6 +140,7 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
     task = get_task(task_name)
     ref = json.loads((shipped_dir(task) / "experts.json").read_text())
     basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
+    references = shipped_references(task)
     b = BUDGETS[budget]
     n_ep = max(len(r) for r in runs)
     rows = []
@@ -148,7 +150,7 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
         sto = np.array(
             [r[min(i, len(r) - 1)]["evaluation"]["target_cost_stochastic"] for r in runs]
         )
-        scores = (basic - costs) / (basic - oracle)
+        scores = references.score(costs)
         rows.append(
             {
                 "episode": i + 1,
