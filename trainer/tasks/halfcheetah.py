@@ -111,17 +111,19 @@ TASK = register(
         # learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against gSDE's
         # -0.12 +- 0.07. Without the -log pi reward term that such a learner drops
         # (gaussian_exploration), 0.54 +- 0.01 ("HalfCheetah without the -log pi term").
-        # Std 0.1 for both, not the default 0.3: a learner at 0.3 learns a gait that runs
-        # well under that noise (as well as the oracle does under it) and whose mean is slow;
-        # at 0.1 it ends at 0.70 +- 0.10 against 0.53 +- 0.06 (6 seeds each; 0.05: 0.21 +-
-        # 0.20 on 3), still climbing ("HalfCheetah: the policy under its own noise").
-        demo_noise_std=0.1,
-        learner_overrides=gaussian_exploration(0.1),
+        # Std 0.15 for both, not the default 0.3: a learner at 0.3 learns a gait that runs
+        # well under that noise (as well as the oracle does under it) and whose mean is slow.
+        # Score at episode 10, 6 seeds each: 0.3 0.53 +- 0.06, 0.1 0.70 +- 0.10, 0.15
+        # 0.74 +- 0.05, above 0.1 in every episode from the second (3 seeds: 0.05 0.21 +-
+        # 0.20, 0.2 0.60 +- 0.04; "HalfCheetah: the policy under its own noise" and
+        # "HalfCheetah: noise 0.15 on six seeds").
+        demo_noise_std=0.15,
+        learner_overrides=gaussian_exploration(0.15),
         renderer="trainer.tasks.halfcheetah:make_renderer",
-        # C_h of the shipped demos (benchmarks/experts.py): forward 470 to 620, backward
-        # -1168 to -987 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
-        # T = 100, a forward demo next to a backward one (C_h at least 1,457 higher) is
-        # accepted with p < 1e-6, and a backward runner 1 m/s slower than the batch's best
+        # C_h of the shipped demos (benchmarks/experts.py): forward 422 to 601, backward
+        # -1135 to -816 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
+        # T = 100, a forward demo next to a backward one (C_h at least 1,238 higher) is
+        # accepted with p < 1e-5, and a backward runner 1 m/s slower than the batch's best
         # (C_h 200 higher) with p = exp(-2) = 0.14: the verdicts rank speed as well as
         # direction.
         emulator_temperature=100.0,
