@@ -21,8 +21,9 @@ class References:
     oracle: float
     """``C_tar`` of PPO trained directly on ``c_tar``."""
 
-    def score(self, target_cost: float) -> float:
-        """Transfer score ``(C_tar(basic) - C_tar(pi)) / (C_tar(basic) - C_tar(oracle))``."""
+    def score(self, target_cost: float | np.ndarray) -> float | np.ndarray:
+        """Transfer score ``(C_tar(basic) - C_tar(pi)) / (C_tar(basic) - C_tar(oracle))``, of
+        one cost or elementwise of an array of them."""
         return (self.basic_expert - target_cost) / (self.basic_expert - self.oracle)
 
 
