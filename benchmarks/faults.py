@@ -145,9 +145,9 @@ def crash_section(args: argparse.Namespace, tmp: Path) -> tuple[list[str], list[
     kills = [r["kill_after_s"] for r in rows]
     errors = sum(r["server_errors"] + r["locked"] for r in rows)
     lines = [
-        f"`kill -9` of the server (its whole process group) at a random moment 0.5-6 s into "
-        f"the load above, {args.trials} trials on one store, each followed by a restart and a "
-        "direct read of the store:",
+        f"`kill -9` of the server (its whole process group) at a random moment 0.5-6 s after "
+        f"the first acknowledged verdict of the load above, {args.trials} trials on one store, "
+        "each followed by a restart and a direct read of the store:",
         "",
         "| trials | killed mid-load | killed after (s) | acknowledged | lost | duplicated "
         "| 5xx or locked | integrity_check not ok |",

@@ -194,13 +194,15 @@ async def run_load(
     double_frac: float = 0.05,
     seconds: float = 600.0,
     seed: int = 0,
+    result: LoadResult | None = None,
 ) -> LoadResult:
     """Each client posts ``per_client`` verdicts (or until ``seconds`` pass or the server dies).
 
     One in five candidates is rejected by everyone, the others accepted, so no request runs
-    into the half-rejected limit: every refusal would be a fault.
+    into the half-rejected limit: every refusal would be a fault. ``result``, when given, is
+    filled as the answers come (a crash trial watches it), and returned.
     """
-    result = LoadResult()
+    result = LoadResult() if result is None else result
     stop_at = time.monotonic() + seconds
     ids = fixture.candidate_ids
 
@@ -303,20 +305,30 @@ def crash_trial(
     url: str | None = None,
     log: Path | None = None,
 ) -> tuple[LoadResult, StoreCheck]:
-    """Load a fresh server, ``kill -9`` it after ``kill_after_s``, restart it, check the store.
+    """Load a fresh server, ``kill -9`` it ``kill_after_s`` after its first acknowledged
+    verdict, restart it, check the store.
 
+    Timed from the first acknowledgement, not from the start of the load, so that a slow
+    machine (or a slow database) still has verdicts in flight and acknowledged when the kill
+    comes: timed from the start, a loaded CI machine once acknowledged none in three trials.
     Returns what the clients saw and the check made after the restart (the restarted server
     must answer a health check on the same store first).
     """
     server = ServerProcess(data_dir, url=url, log=log).start()
 
     async def load_then_kill() -> LoadResult:
+        load = LoadResult()
+
         async def killer() -> None:
+            deadline = time.monotonic() + 60.0
+            while not load.acknowledged and time.monotonic() < deadline:
+                await asyncio.sleep(0.01)
             await asyncio.sleep(kill_after_s)
             await asyncio.to_thread(server.kill)
 
-        load, _ = await asyncio.gather(
-            run_load(server.base_url, fixture, per_client=per_client, tag=tag), killer()
+        await asyncio.gather(
+            run_load(server.base_url, fixture, per_client=per_client, tag=tag, result=load),
+            killer(),
         )
         return load
 
