@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from trainer.config import BUDGETS  # noqa: E402
 from trainer.experts import oracle_start, shipped_dir  # noqa: E402
-from trainer.report import shipped_references  # noqa: E402
+from trainer.report import References  # noqa: E402
 from trainer.tasks import get_task  # noqa: E402
 
 log = logging.getLogger("benchmarks.transfer")
@@ -139,8 +139,7 @@ def _mean_of(values: list) -> float | None:
 def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
     task = get_task(task_name)
     ref = json.loads((shipped_dir(task) / "experts.json").read_text())
-    basic, oracle = ref["basic_target_cost"], ref["oracle_target_cost"]
-    references = shipped_references(task)
+    references = References(basic_expert=ref["basic_target_cost"], oracle=ref["oracle_target_cost"])
     b = BUDGETS[budget]
     n_ep = max(len(r) for r in runs)
     rows = []
@@ -195,9 +194,9 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
     return {
         "task": task_name,
         "seeds": len(runs),
-        "basic": basic,
+        "basic": references.basic_expert,
         "basic_std": ref["basic_target_cost_std"],
-        "oracle": oracle,
+        "oracle": references.oracle,
         "oracle_std": ref["oracle_target_cost_std"],
         "oracle_curve": ref["oracle_curve"],
         "oracle_start": oracle_start(task),

@@ -32,6 +32,9 @@ DT = 0.05
 VX = 8
 """Index of the torso's x velocity ``qvel[0]`` in the observation."""
 CONTROL_WEIGHT = 0.1
+NOISE_STD = 0.15
+"""Action noise of the demonstrations and of the learner's exploration (they must agree: see
+``TASK`` below)."""
 
 
 def make_env() -> gym.Env:
@@ -117,8 +120,8 @@ TASK = register(
         # 0.74 +- 0.05, above 0.1 in every episode from the second (3 seeds: 0.05 0.21 +-
         # 0.20, 0.2 0.60 +- 0.04; "HalfCheetah: the policy under its own noise" and
         # "HalfCheetah: noise 0.15 on six seeds").
-        demo_noise_std=0.15,
-        learner_overrides=gaussian_exploration(0.15),
+        demo_noise_std=NOISE_STD,
+        learner_overrides=gaussian_exploration(NOISE_STD),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 422 to 601, backward
         # -1135 to -816 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
