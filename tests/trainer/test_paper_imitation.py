@@ -60,12 +60,12 @@ def test_cached_gail_run_is_kept_over_a_setting_gail_does_not_read(paper, tmp_pa
 def test_fixed_std_learners_drop_the_log_pi_reward_term():
     from trainer.config import TransferConfig
 
-    for name in ("hopper", "walker2d", "humanoid", "halfcheetah-backward"):
+    for name in ("hopper", "walker2d", "humanoid", "halfcheetah-backward", "ant-direction"):
         config = TransferConfig.for_task(name, budget="default", render=False)
         assert config.irl.entropy_weight == 0.0
         assert not config.policy.use_sde and not config.policy.learn_std
     # The gSDE learners (whose std follows the state) keep the paper's reward.
-    for name in ("reacher-two-targets", "ant-direction", "mountaincar-two-peaks"):
+    for name in ("reacher-two-targets", "mountaincar-two-peaks"):
         config = TransferConfig.for_task(name, budget="default", render=False)
         assert config.policy.use_sde and config.irl.entropy_weight == 1.0
 

@@ -135,8 +135,9 @@ def test_shipped_demos_hold_all_four_directions(task, shipped):
     modes = np.array(report["demo_modes"])
     assert np.bincount(modes, minlength=4).tolist() == [len(demos) // 4] * 4
     assert modes.tolist() == [task.demo_mode(d.obs[0]) for d in demos]
-    # Most move the way their mode says (17 of the 20 shipped ones within 45 degrees: the
-    # demos' action noise slows some down and turns a few), and every direction is there.
+    # Most move the way their mode says (all 20 shipped ones within 45 degrees at noise 0.15;
+    # 17 at the earlier 0.3, which slowed some down and turned a few), and every direction
+    # is there.
     v = np.array([d.obs[:-1][:, [VX, VY]].mean(axis=0) for d in demos])
     along = np.einsum("ij,ij->i", v, DIRECTIONS[modes])
     aligned = along > np.linalg.norm(v, axis=1) * np.cos(np.pi / 4)

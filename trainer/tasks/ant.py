@@ -38,7 +38,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.mujoco.ant_v5 import AntEnv
 
-from trainer.tasks.base import NoReward, PPOSettings, Task, register
+from trainer.tasks.base import NoReward, PPOSettings, Task, gaussian_exploration, register
 
 HORIZON = 300
 """15 s at dt = 0.05 (frame skip 5 of 0.01 s): a gait needs a second or two to pick a
@@ -55,6 +55,9 @@ HEALTHY_Z = (0.2, 1.0)
 """gymnasium Ant-v5's ``healthy_z_range``."""
 DIRECTIONS = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
 """``u_k`` of the four modes: ``+x, +y, -x, -y`` (mode ``k`` at angle ``k pi / 2``)."""
+NOISE_STD = 0.15
+"""Action noise of the demonstrations and of the learner's exploration (they must agree: see
+``TASK`` below)."""
 
 
 def make_env(*, terminate: bool = False) -> gym.Env:
@@ -122,13 +125,22 @@ TASK = register(
         expert_env=functools.partial(make_env, terminate=True),
         # Importing trainer.render picks the GL backend before mujoco is imported.
         renderer="trainer.render.presets:ant",
-        # C_h = -sum v_y (benchmarks/ant_mix.py, batches of 50 noisy rollouts): at T = 100
-        # the basic expert's +y rollouts are accepted with p 0.19 on average, the other
-        # directions' with 0.00-0.01, so episode 1 keeps the +y runners; a batch of the
-        # noisy oracle is accepted with p 0.19 too (its speed varies), so the half-rejected
-        # cap binds and the epsilon stop does not trigger (T = 200: 0.35, and 0.04-0.11 for
-        # the other directions).
+        # C_h = -sum v_y (benchmarks/ant_mix.py, batches of 50 rollouts at the demos' noise):
+        # at T = 100 the basic expert's +y rollouts are accepted with p 0.48 on average, the
+        # other directions' with 0.00-0.01, so episode 1 keeps the +y runners; a batch of the
+        # noisy oracle is accepted with p 0.19 (its speed varies), so the half-rejected cap
+        # binds and the epsilon stop does not trigger (T = 200: 0.39, and 0.02-0.09 for the
+        # other directions).
         emulator_temperature=100.0,
+        # Demos and learner at action noise 0.15 with plain Gaussian exploration, not the
+        # default 0.3 and gSDE: at 0.3 the +y expert ran half as fast as without noise and
+        # two of the five +y demos stalled (0.17 and 0.22 m/s); at 0.15 all 20 demos move
+        # within 45 degrees of their mode and the +y ones run 1.24-1.76 m/s. Score at
+        # episode 10 (benchmarks/RESULTS.md, "Ant: demos and learner at noise 0.15"):
+        # 0.44 +- 0.20 on 3 seeds, against -0.08 +- 0.08 for gSDE on the noise-0.3 demos
+        # (-0.28 for gSDE on these demos, 1 seed).
+        demo_noise_std=NOISE_STD,
+        learner_overrides=gaussian_exploration(NOISE_STD),
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
         # evaluations while the other core was busy). The oracle gets twice a mode expert's
