@@ -12,7 +12,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from trainer.report import References
 
 
 def save_score_figure(fig, ax, png: Path, *, title: str, ylabel: str, legend: str) -> None:
@@ -41,6 +46,9 @@ def main() -> None:
     parser.add_argument("--task", required=True)
     parser.add_argument("--png", type=Path, required=True, help="where the figure goes")
     parser.add_argument("runs", nargs="+", metavar="LABEL=DIR", help="a benchmark's --out")
+    parser.add_argument(
+        "--per-seed", action="store_true", help="also print each seed's score per episode"
+    )
     args = parser.parse_args()
     runs = []
     for item in args.runs:
@@ -81,6 +89,16 @@ def main() -> None:
     for label, summary in runs:
         cells = [f"{r['score_mean']:.2f} +- {r['score_std']:.2f}" for r in summary["rows"]]
         print(f"| {label} | " + " | ".join(cells) + " |")
+    if args.per_seed:
+        episodes = " | ".join(str(i) for i in range(1, n + 1))
+        print(f"\n| setting | run (in --seeds order) | {episodes} |")
+        print("|---|---|" + "---|" * n)
+        for label, summary in runs:
+            refs = References(basic_expert=summary["basic"], oracle=summary["oracle"])
+            # per_seed: each seed's deterministic target cost per episode, in seed order.
+            for i, costs in enumerate(summary["per_seed"]):
+                cells = [f"{refs.score(c):.2f}" for c in costs]
+                print(f"| {label} | {i} | " + " | ".join(cells) + " |")
     print(f"\nfigure: {args.png}")
 
 

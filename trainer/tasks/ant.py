@@ -137,10 +137,12 @@ TASK = register(
         # two of the five +y demos stalled (0.17 and 0.22 m/s); at 0.15 all 20 demos move
         # within 45 degrees of their mode and the +y ones run 1.24-1.76 m/s. Score at
         # episode 10 (benchmarks/RESULTS.md, "Ant: demos and learner at noise 0.15"):
-        # 0.44 +- 0.20 on 3 seeds, against -0.08 +- 0.08 for gSDE on the noise-0.3 demos
-        # (-0.28 for gSDE on these demos, 1 seed).
+        # 0.39 +- 0.20 on 6 seeds, against -0.08 +- 0.08 (3 seeds) for gSDE on the
+        # noise-0.3 demos (-0.28 for gSDE on these demos, 1 seed); with the rejected
+        # candidates as D's negatives too (irl.rejected_negatives, as the reacher has it)
+        # 0.55 +- 0.07 on 6 seeds, higher on 4 of them.
         demo_noise_std=NOISE_STD,
-        learner_overrides=gaussian_exploration(NOISE_STD),
+        learner_overrides=(*gaussian_exploration(NOISE_STD), "irl.rejected_negatives=true"),
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
         # evaluations while the other core was busy). The oracle gets twice a mode expert's
