@@ -133,9 +133,9 @@ TASK = register(
         # other directions).
         emulator_temperature=100.0,
         # Demos and learner at action noise 0.15 with plain Gaussian exploration, not the
-        # default 0.3 and gSDE: at 0.3 the +y expert ran half as fast as without noise and
-        # two of the five +y demos stalled (0.17 and 0.22 m/s); at 0.15 all 20 demos move
-        # within 45 degrees of their mode and the +y ones run 1.24-1.76 m/s. Score at
+        # default 0.3 and gSDE: at 0.3 two of the five +y demos stalled (0.17 and 0.22 m/s)
+        # and 17 of the 20 moved within 45 degrees of their mode; at 0.15 all 20 do and the
+        # +y ones run 1.24-1.76 m/s. Score at
         # episode 10 (benchmarks/RESULTS.md, "Ant: demos and learner at noise 0.15"):
         # 0.39 +- 0.20 on 6 seeds, against -0.08 +- 0.08 (3 seeds) for gSDE on the
         # noise-0.3 demos (-0.28 for gSDE on these demos, 1 seed); with the rejected
