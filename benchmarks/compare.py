@@ -91,14 +91,18 @@ def main() -> None:
         print(f"| {label} | " + " | ".join(cells) + " |")
     if args.per_seed:
         episodes = " | ".join(str(i) for i in range(1, n + 1))
-        print(f"\n| setting | run (in --seeds order) | {episodes} |")
+        print(f"\n| setting | seed | {episodes} |")
         print("|---|---|" + "---|" * n)
         for label, summary in runs:
             refs = References(basic_expert=summary["basic"], oracle=summary["oracle"])
-            # per_seed: each seed's deterministic target cost per episode, in seed order.
-            for i, costs in enumerate(summary["per_seed"]):
+            # per_seed: each seed's deterministic target cost per episode, in --seeds order;
+            # summaries written before seed_list name only the position in it.
+            seeds = summary.get("seed_list") or [
+                f"#{i} of --seeds" for i in range(len(summary["per_seed"]))
+            ]
+            for seed, costs in zip(seeds, summary["per_seed"], strict=True):
                 cells = [f"{refs.score(c):.2f}" for c in costs]
-                print(f"| {label} | {i} | " + " | ".join(cells) + " |")
+                print(f"| {label} | {seed} | " + " | ".join(cells) + " |")
     print(f"\nfigure: {args.png}")
 
 

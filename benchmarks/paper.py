@@ -288,7 +288,9 @@ def sloppy(args: argparse.Namespace) -> None:
     with ThreadPoolExecutor(args.parallel) as pool:
         results = list(pool.map(run, jobs))
     summaries = {
-        name: transfer_bench.summarize(args.task, [e for n, e in results if n == name], args.budget)
+        name: transfer_bench.summarize(
+            args.task, [e for n, e in results if n == name], args.budget, args.seeds
+        )
         for name in teachers
     }
     print(f"## Paper: sloppy teachers, {args.task} ({stamp()}, {time.perf_counter() - t0:.0f} s)")

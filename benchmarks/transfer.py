@@ -136,7 +136,10 @@ def _mean_of(values: list) -> float | None:
     return None if any(v is None for v in values) else float(np.mean(values))
 
 
-def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
+def summarize(
+    task_name: str, runs: list[list[dict]], budget: str, seeds: list[int] | None = None
+) -> dict:
+    """The per-episode scores of ``runs`` (one per seed, of ``seeds`` in that order)."""
     task = get_task(task_name)
     ref = json.loads((shipped_dir(task) / "experts.json").read_text())
     references = References(basic_expert=ref["basic_target_cost"], oracle=ref["oracle_target_cost"])
@@ -194,6 +197,7 @@ def summarize(task_name: str, runs: list[list[dict]], budget: str) -> dict:
     return {
         "task": task_name,
         "seeds": len(runs),
+        "seed_list": seeds,
         "basic": references.basic_expert,
         "basic_std": ref["basic_target_cost_std"],
         "oracle": references.oracle,
@@ -307,7 +311,7 @@ def main() -> None:
         by_task.setdefault(task, []).append(episodes(data))
     report = []
     for task, runs in by_task.items():
-        summary = summarize(task, runs, args.budget)
+        summary = summarize(task, runs, args.budget, args.seeds)
         plot(summary, args.out / f"{task}.png")
         (args.out / f"{task}.json").write_text(json.dumps(summary, indent=1))
         report.append(table(summary))

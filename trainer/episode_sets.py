@@ -57,6 +57,14 @@ class EpisodeSets:
             rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
         return rejected
 
+    def verdicts_of(self, index: int) -> list[Verdict | None]:
+        """Episode ``index``'s verdicts as they stand (the majority per candidate, None where
+        it is skipped or unjudged), in candidate order."""
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, index)
+            given = effective_verdicts(session, episode.id)
+            return [majority(given.get(c.id, {})) for c in list_candidates(session, episode.id)]
+
     def selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """Episode ``index``'s selected set (``B_0``, the demonstrations, for 0)."""
         with self.factory.begin() as session:

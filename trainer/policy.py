@@ -93,7 +93,24 @@ class PolicySettings:
     reward has just changed (new selected set, new cost), and advantages from the old value
     function would push the policy in arbitrary directions."""
 
+    verdict_step: float = 0.0
+    """Before each episode's training, move the policy's action layer by this multiple of
+    the mean exploration matrix of the last batch's accepted candidates, less the mean over
+    all its judged ones (gSDE only; 0: off). Not part of the paper's Algorithm 1, Winnow's
+    addition: a gSDE candidate is the deterministic policy with its action layer's weights
+    moved by the candidate's exploration matrix (its noise is ``latent(s) @ E`` on the mean
+    ``W latent(s) + b``), so the accepted ones' mean move is the step the verdicts point in
+    parameter space, as in evolution strategies. The IRL and PPO of the episode then start
+    from there. Measured on the reacher (benchmarks/RESULTS.md, 3 seeds): it climbs sooner
+    (0.42 against 0.19 at episode 5 with size 1.5) and ends lower (0.33 and 0.44 with sizes
+    1.5 and 4 against 0.66 at episode 10): from 50 verdicts the move often lowers the judged
+    ``C_h`` and raises the unjudged effort, and is as often wrong, hence off."""
+
     def __post_init__(self) -> None:
+        if self.verdict_step < 0.0:
+            raise ValueError(f"policy.verdict_step must not be negative, got {self.verdict_step}")
+        if self.verdict_step and not self.use_sde:
+            raise ValueError("policy.verdict_step needs policy.use_sde=true")
         if self.candidate_log_std_from < 1:
             raise ValueError(
                 f"candidate_log_std_from is an episode (from 1), got {self.candidate_log_std_from}"
@@ -157,6 +174,34 @@ def set_episode_std(model: PPO, settings: PolicySettings, episode: int) -> None:
         value = settings.log_std_init - settings.log_std_decay * (episode - 1)
         with torch.no_grad():
             model.policy.log_std.fill_(value)
+
+
+def exploration_matrices(model: PPO) -> np.ndarray | None:
+    """The gSDE exploration matrices of the batch the policy last drew, ``(K, latent,
+    actions)`` (None without gSDE, or before any batch was drawn)."""
+    matrices = getattr(model.policy.action_dist, "exploration_matrices", None)
+    if not model.policy.use_sde or matrices is None:
+        return None
+    return matrices.detach().cpu().numpy().astype(np.float32)
+
+
+def verdict_step(
+    model: PPO, exploration: np.ndarray, accepted: np.ndarray, judged: np.ndarray, size: float
+) -> float:
+    """Move the action layer by ``size`` times the accepted candidates' mean exploration
+    matrix less the judged ones' (see ``PolicySettings.verdict_step``); returns the move's
+    Frobenius norm (0 when the verdicts contrast nothing: none accepted, or none rejected)."""
+    accepted = np.asarray(accepted, dtype=bool)
+    judged = np.asarray(judged, dtype=bool)
+    if len(exploration) != len(accepted) or len(accepted) != len(judged):
+        raise ValueError("one exploration matrix and one verdict per candidate")
+    if not accepted.any() or accepted.sum() == judged.sum():
+        return 0.0
+    shift = size * (exploration[accepted].mean(axis=0) - exploration[judged].mean(axis=0))
+    weight = model.policy.action_net.weight
+    with torch.no_grad():
+        weight += torch.as_tensor(shift.T, dtype=weight.dtype, device=weight.device)
+    return float(np.linalg.norm(shift))
 
 
 def set_episode_learning_rate(model: PPO, settings: PolicySettings, episode: int) -> None:

@@ -128,6 +128,8 @@ class TrainStats:
     accuracy_policy: float
     learned_reward_mean: float
     policy_std: float
+    verdict_step: float = 0.0
+    """Norm of the move of ``policy.verdict_step`` before the training (0: none)."""
 
 
 def train_policy(

@@ -24,7 +24,13 @@ from trainer.config import TransferConfig
 from trainer.episode_sets import EpisodeSets
 from trainer.experts import load_demos, shipped_dir
 from trainer.labelers import Labeler
-from trainer.policy import candidate_log_std, set_episode_learning_rate, set_episode_std
+from trainer.policy import (
+    candidate_log_std,
+    exploration_matrices,
+    set_episode_learning_rate,
+    set_episode_std,
+    verdict_step,
+)
 from trainer.store import (
     CandidateCreate,
     EpisodeRecord,
@@ -60,9 +66,13 @@ from trainer.types import (
     RunState,
     SelectionReason,
     Trajectory,
+    Verdict,
 )
 
 log = logging.getLogger(__name__)
+
+EXPLORATION_FILE = "exploration.npy"
+"""An episode's gSDE exploration matrices, one per candidate in candidate order."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(phase, done, total)``: ``phase`` like ``"episode 3: training"``."""
@@ -199,9 +209,10 @@ class TransferWorker:
         """Step 1 of episode ``index``: the episode's exploration noise, then N rounds of IRL
         and PPO against its training set (``B_{i-1}``, pooled as the config says)."""
         policy = self.config.policy
+        moved = self._verdict_step(index, learner) if policy.verdict_step and index > 1 else 0.0
         set_episode_std(learner.model, policy, index)
         set_episode_learning_rate(learner.model, policy, index)
-        return train_policy(
+        stats = train_policy(
             learner,
             [t for t, _ in self.sets.training(index)],
             steps=steps,
@@ -211,6 +222,23 @@ class TransferWorker:
             value_warmup_rounds=policy.value_warmup_rounds,
             rejected=self.sets.rejected(index) if self.config.irl.rejected_negatives else None,
             progress=progress,
+        )
+        return dataclasses.replace(stats, verdict_step=moved)
+
+    def _verdict_step(self, index: int, learner: Learner) -> float:
+        """``policy.verdict_step``: the move that episode ``index - 1``'s verdicts point, from
+        its stored exploration matrices and the verdicts as they stand (so a resumed worker
+        moves exactly as an uninterrupted one)."""
+        path = self.artifacts / "episodes" / str(index - 1) / EXPLORATION_FILE
+        if not path.exists():
+            raise LookupError(f"episode {index - 1} has no {EXPLORATION_FILE} for verdict_step")
+        verdicts = self.sets.verdicts_of(index - 1)
+        return verdict_step(
+            learner.model,
+            np.load(path),
+            accepted=np.array([v is Verdict.ACCEPT for v in verdicts]),
+            judged=np.array([v is not None for v in verdicts]),
+            size=self.config.policy.verdict_step,
         )
 
     def _publish_batch(self, index: int, learner: Learner) -> EpisodeRecord:
@@ -239,8 +267,11 @@ class TransferWorker:
             mirrored=self.config.policy.mirrored_candidates,
             log_std=candidate_log_std(self.config.policy, index),
         )
+        exploration = exploration_matrices(learner.model)  # before anything redraws them
         episode_dir = self.artifacts / "episodes" / str(index)
         creates = self._save_candidates(episode_dir, candidates)
+        if exploration is not None:
+            np.save(episode_dir / EXPLORATION_FILE, exploration)
         checkpoint = self.artifacts / "checkpoints" / str(index)
         learner.save(checkpoint)
         t2 = time.perf_counter()

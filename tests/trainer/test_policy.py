@@ -208,3 +208,88 @@ def test_candidate_noise_can_start_at_a_later_episode():
     assert candidate_log_std(PolicySettings(), 5) is None
     with pytest.raises(ValueError, match="candidate_log_std_from"):
         PolicySettings(candidate_log_std_from=0)
+
+
+def _first_actions(policy, obs: np.ndarray, *, deterministic: bool) -> np.ndarray:
+    with torch.no_grad():
+        return policy._predict(torch.as_tensor(obs), deterministic=deterministic).numpy()
+
+
+def test_verdict_step_moves_the_deterministic_policy_onto_the_accepted_candidate():
+    """``policy.verdict_step`` of size 1 with one of two mirrored candidates accepted: the
+    deterministic policy then acts as the accepted candidate did (a gSDE candidate is the
+    policy with its action layer moved by its exploration matrix)."""
+    from trainer.policy import exploration_matrices, verdict_step
+
+    learner, demos = _learner()
+    policy = learner.model.policy
+    policy.reset_noise(2)
+    matrices = exploration_matrices(learner.model)
+    matrices[1] = -matrices[0]  # the judged candidates' mean move is then 0
+    policy.action_dist.exploration_matrices = torch.as_tensor(matrices)
+    obs = np.repeat(demos[0].obs[:1].astype(np.float32), 2, axis=0)
+    accepted_action = _first_actions(policy, obs, deterministic=False)[0]
+    before = _first_actions(policy, obs, deterministic=True)[0]
+    assert not np.allclose(accepted_action, before)
+
+    moved = verdict_step(
+        learner.model, matrices, accepted=[True, False], judged=[True, True], size=1.0
+    )
+    assert moved == pytest.approx(float(np.linalg.norm(matrices[0])), rel=1e-5)
+    after = _first_actions(policy, obs, deterministic=True)[0]
+    np.testing.assert_allclose(after, accepted_action, atol=1e-5)
+
+
+def test_verdict_step_leaves_the_policy_alone_without_a_contrast():
+    """All accepted, none accepted: the verdicts point nowhere; skipped ones do not count."""
+    from trainer.policy import exploration_matrices, verdict_step
+
+    learner, _ = _learner()
+    policy = learner.model.policy
+    policy.reset_noise(3)
+    matrices = exploration_matrices(learner.model)
+    weight = policy.action_net.weight.detach().clone()
+    for accepted, judged in (
+        ([True, True, True], [True, True, True]),
+        ([False, False, False], [True, True, True]),
+        ([True, True, False], [True, True, False]),  # the third skipped
+    ):
+        assert verdict_step(learner.model, matrices, accepted, judged, size=4.0) == 0.0
+    assert torch.equal(policy.action_net.weight, weight)
+    with pytest.raises(ValueError, match="one exploration matrix"):
+        verdict_step(learner.model, matrices, [True], [True, True, True], size=1.0)
+
+
+def test_verdict_step_needs_gsde_and_a_size_of_at_least_zero():
+    with pytest.raises(ValueError, match="use_sde"):
+        PolicySettings(use_sde=False, verdict_step=1.0)
+    with pytest.raises(ValueError, match="negative"):
+        PolicySettings(verdict_step=-1.0)
+
+
+def test_worker_moves_by_the_last_batchs_verdicts(factory, data_dir):
+    """Each gSDE batch's exploration matrices are stored with it, and episode 2 starts with
+    the move its verdicts point (recomputed here from the store)."""
+    from trainer.config import TransferConfig
+    from trainer.emulator import Emulator, EmulatorSettings
+    from trainer.labelers import EmulatorLabeler
+    from trainer.run import resume_or_create
+    from trainer.types import Verdict
+    from trainer.worker import EXPLORATION_FILE, TransferWorker
+
+    config = TransferConfig(task=TASK.name, budget="smoke", render=False, seed=2).with_overrides(
+        ["policy.verdict_step=2.0"]
+    )
+    run = resume_or_create(factory, config, data_dir)
+    emulator = Emulator(EmulatorSettings(temperature=1.0), np.random.default_rng(0))
+    worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
+    stats = worker.run_all()
+    assert [s.episode for s in stats] == [1, 2]
+    matrices = np.load(worker.artifacts / "episodes" / "1" / EXPLORATION_FILE)
+    assert matrices.shape[0] == config.budget_settings.candidates
+    verdicts = worker.sets.verdicts_of(1)
+    accepted = np.array([v is Verdict.ACCEPT for v in verdicts])
+    assert 0 < accepted.sum() < len(verdicts)
+    expected = 2.0 * np.linalg.norm(matrices[accepted].mean(axis=0) - matrices.mean(axis=0))
+    assert stats[0].train.verdict_step == 0.0
+    assert stats[1].train.verdict_step == pytest.approx(expected, rel=1e-5)
