@@ -68,6 +68,7 @@ def main() -> None:
         verdicts = worker.sets.verdicts_of(k)
         accepted = np.array([v is Verdict.ACCEPT for v in verdicts])
         judged = np.array([v is not None for v in verdicts])
+        starts = [int(s) for s in rng.integers(2**31, size=args.rollouts)]  # the same for all
         rows = []
         for size in sizes:
             try:
@@ -75,9 +76,8 @@ def main() -> None:
             except LookupError as exc:
                 parser.error(f"{args.run}: {exc}")
             moved = verdict_step(learner.model, matrices, accepted, judged, size) if size else 0.0
-            trajs = rollout(
-                task, sb3_actor(learner.model.policy, deterministic=True), args.rollouts, rng
-            )
+            actor = sb3_actor(learner.model.policy, deterministic=True)
+            trajs = rollout(task, actor, args.rollouts, rng, seeds=starts)
             target = float(np.mean([t.target_cost for t in trajs]))
             basic = float(np.mean([t.basic_cost for t in trajs]))
             judged_cost = float(np.mean([hidden_cost(t) for t in trajs]))

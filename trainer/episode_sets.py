@@ -58,12 +58,23 @@ class EpisodeSets:
         return rejected
 
     def verdicts_of(self, index: int) -> list[Verdict | None]:
-        """Episode ``index``'s verdicts as they stand (the majority per candidate, None where
-        it is skipped or unjudged), in candidate order."""
+        """Episode ``index``'s verdicts as its selection took them, in candidate order:
+        ACCEPT for the members it accepted, REJECT for those it put back and, as ``rejected``
+        reads them, for the others the verdicts reject; None for skipped ones."""
         with self.factory.begin() as session:
             episode = get_episode(session, self.run_id, index)
             given = effective_verdicts(session, episode.id)
-            return [majority(given.get(c.id, {})) for c in list_candidates(session, episode.id)]
+            reasons = {c.id: r for c, r in selected_candidates(session, episode.id)}
+            candidates = list_candidates(session, episode.id)
+        verdicts: list[Verdict | None] = []
+        for c in candidates:
+            if c.id in reasons:
+                accepted = reasons[c.id] is SelectionReason.ACCEPTED
+                verdicts.append(Verdict.ACCEPT if accepted else Verdict.REJECT)
+            else:
+                rejected = majority(given.get(c.id, {})) is Verdict.REJECT
+                verdicts.append(Verdict.REJECT if rejected else None)
+        return verdicts
 
     def selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """Episode ``index``'s selected set (``B_0``, the demonstrations, for 0)."""

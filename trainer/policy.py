@@ -9,6 +9,7 @@ a round of Algorithm 1 (sample, update D, update pi) is exactly one PPO iteratio
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -177,8 +178,9 @@ def set_episode_std(model: PPO, settings: PolicySettings, episode: int) -> None:
 
 
 def exploration_matrices(model: PPO) -> np.ndarray | None:
-    """The gSDE exploration matrices of the batch the policy last drew, ``(K, latent,
-    actions)`` (None without gSDE, or before any batch was drawn)."""
+    """The gSDE exploration matrices the policy drew last, ``(batch, latent, actions)``
+    (None without gSDE): call it right after ``sample_candidates`` for the candidates' own,
+    before PPO or anything else draws again."""
     matrices = getattr(model.policy.action_dist, "exploration_matrices", None)
     if not model.policy.use_sde or matrices is None:
         return None
@@ -186,7 +188,11 @@ def exploration_matrices(model: PPO) -> np.ndarray | None:
 
 
 def verdict_step(
-    model: PPO, exploration: np.ndarray, accepted: np.ndarray, judged: np.ndarray, size: float
+    model: PPO,
+    exploration: np.ndarray,
+    accepted: Sequence[bool] | np.ndarray,
+    judged: Sequence[bool] | np.ndarray,
+    size: float,
 ) -> float:
     """Move the action layer by ``size`` times the accepted candidates' mean exploration
     matrix less the judged ones' (see ``PolicySettings.verdict_step``); returns the move's
@@ -195,6 +201,8 @@ def verdict_step(
     judged = np.asarray(judged, dtype=bool)
     if len(exploration) != len(accepted) or len(accepted) != len(judged):
         raise ValueError("one exploration matrix and one verdict per candidate")
+    if np.any(accepted & ~judged):
+        raise ValueError("an accepted candidate must be judged")
     if not accepted.any() or accepted.sum() == judged.sum():
         return 0.0
     shift = size * (exploration[accepted].mean(axis=0) - exploration[judged].mean(axis=0))

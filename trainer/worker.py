@@ -206,8 +206,9 @@ class TransferWorker:
         steps: int,
         progress: BaseCallback | None = None,
     ) -> TrainStats:
-        """Step 1 of episode ``index``: the episode's exploration noise, then N rounds of IRL
-        and PPO against its training set (``B_{i-1}``, pooled as the config says)."""
+        """Step 1 of episode ``index``: the move of the last episode's verdicts (with
+        ``policy.verdict_step``), the episode's exploration noise, then N rounds of IRL and PPO
+        against its training set (``B_{i-1}``, pooled as the config says)."""
         policy = self.config.policy
         moved = self._verdict_step(index, learner) if policy.verdict_step and index > 1 else 0.0
         set_episode_std(learner.model, policy, index)
@@ -227,8 +228,8 @@ class TransferWorker:
 
     def _verdict_step(self, index: int, learner: Learner) -> float:
         """``policy.verdict_step``: the move that episode ``index - 1``'s verdicts point, from
-        its stored exploration matrices and the verdicts as they stand (so a resumed worker
-        moves exactly as an uninterrupted one)."""
+        its stored exploration matrices and its recorded selection (so a resumed worker
+        moves exactly as an uninterrupted one, and by the verdicts ``B_{index-1}`` took)."""
         path = self.artifacts / "episodes" / str(index - 1) / EXPLORATION_FILE
         if not path.exists():
             raise LookupError(f"episode {index - 1} has no {EXPLORATION_FILE} for verdict_step")

@@ -258,6 +258,8 @@ def test_verdict_step_leaves_the_policy_alone_without_a_contrast():
     assert torch.equal(policy.action_net.weight, weight)
     with pytest.raises(ValueError, match="one exploration matrix"):
         verdict_step(learner.model, matrices, [True], [True, True, True], size=1.0)
+    with pytest.raises(ValueError, match="must be judged"):
+        verdict_step(learner.model, matrices, [True, False, True], [True, True, False], size=1.0)
 
 
 def test_verdict_step_needs_gsde_and_a_size_of_at_least_zero():
@@ -268,13 +270,15 @@ def test_verdict_step_needs_gsde_and_a_size_of_at_least_zero():
 
 
 def test_worker_moves_by_the_last_batchs_verdicts(factory, data_dir):
-    """Each gSDE batch's exploration matrices are stored with it, and episode 2 starts with
-    the move its verdicts point (recomputed here from the store)."""
+    """Each gSDE batch's exploration matrices are stored with it (the policy as
+    checkpointed, its action layer moved by candidate j's matrix, acts as candidate j did),
+    and episode 2 starts with the move its verdicts point."""
     from trainer.config import TransferConfig
     from trainer.emulator import Emulator, EmulatorSettings
     from trainer.labelers import EmulatorLabeler
     from trainer.run import resume_or_create
-    from trainer.types import Verdict
+    from trainer.store import get_episode, list_candidates
+    from trainer.types import Trajectory, Verdict
     from trainer.worker import EXPLORATION_FILE, TransferWorker
 
     config = TransferConfig(task=TASK.name, budget="smoke", render=False, seed=2).with_overrides(
@@ -287,9 +291,24 @@ def test_worker_moves_by_the_last_batchs_verdicts(factory, data_dir):
     assert [s.episode for s in stats] == [1, 2]
     matrices = np.load(worker.artifacts / "episodes" / "1" / EXPLORATION_FILE)
     assert matrices.shape[0] == config.budget_settings.candidates
+    with factory.begin() as session:
+        episode = get_episode(session, run.id, 1)
+        records = list_candidates(session, episode.id)
+    policy = worker.learner_after(1).model.policy
+    weight = policy.action_net.weight.detach().clone()
+    for j in (0, len(records) - 1):
+        traj = Trajectory.load(str(worker.artifacts / records[j].traj_path))
+        with torch.no_grad():
+            policy.action_net.weight.copy_(weight + torch.as_tensor(matrices[j]).T)
+        acted = _first_actions(policy, traj.obs[:-1].astype(np.float32), deterministic=True)
+        free = np.abs(traj.actions) < 1.0  # the stored actions are clipped
+        assert free.mean() > 0.5
+        np.testing.assert_allclose(acted[free], traj.actions[free], atol=1e-4)
+
     verdicts = worker.sets.verdicts_of(1)
     accepted = np.array([v is Verdict.ACCEPT for v in verdicts])
-    assert 0 < accepted.sum() < len(verdicts)
-    expected = 2.0 * np.linalg.norm(matrices[accepted].mean(axis=0) - matrices.mean(axis=0))
+    judged = np.array([v is not None for v in verdicts])
+    assert 0 < accepted.sum() < judged.sum()
+    expected = 2.0 * np.linalg.norm(matrices[accepted].mean(axis=0) - matrices[judged].mean(axis=0))
     assert stats[0].train.verdict_step == 0.0
     assert stats[1].train.verdict_step == pytest.approx(expected, rel=1e-5)
