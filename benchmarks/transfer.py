@@ -143,7 +143,6 @@ def summarize(
     task = get_task(task_name)
     ref = json.loads((shipped_dir(task) / "experts.json").read_text())
     references = References(basic_expert=ref["basic_target_cost"], oracle=ref["oracle_target_cost"])
-    b = BUDGETS[budget]
     n_ep = max(len(r) for r in runs)
     rows = []
     for i in range(n_ep):
@@ -192,12 +191,16 @@ def summarize(
                 ),
             }
         )
-    steps = [b.first_episode_steps + b.episode_steps * i for i in range(n_ep)]
+    # Environment steps at the end of each episode, as trained (`--episode-steps` may have
+    # replaced the budget's).
+    longest = max(runs, key=len)
+    steps = [int(s) for s in np.cumsum([e["train"]["steps"] for e in longest])]
     reach = next((r["episode"] for r in rows if r["score_mean"] >= 0.9), None)
     return {
         "task": task_name,
         "seeds": len(runs),
         "seed_list": seeds,
+        "budget": budget,
         "basic": references.basic_expert,
         "basic_std": ref["basic_target_cost_std"],
         "oracle": references.oracle,

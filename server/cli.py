@@ -129,6 +129,7 @@ def cmd_train(args: argparse.Namespace) -> None:
             beta=args.beta,
             epsilon=args.epsilon,
             candidates=args.candidates,
+            episode_steps=args.episode_steps,
             render=not args.no_render,
             emulator=emulator,
         )
@@ -312,6 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--beta", type=float, default=0.0, help=cfg["beta"])
     train.add_argument("--epsilon", type=float, default=0.1, help=cfg["epsilon"])
     train.add_argument("--candidates", type=int, help=cfg["candidates"])
+    train.add_argument("--episode-steps", type=int, help=cfg["episode_steps"])
     train.add_argument("--no-render", action="store_true", help="skip clips (emulator only)")
     train.add_argument("--temperature", type=float, help=emu["temperature"] + " (task default)")
     train.add_argument("--mistake-rate", type=float, default=0.0, help=emu["mistake_rate"])

@@ -75,6 +75,8 @@ class TransferConfig:
     """Stop once the rejection rate of an episode falls below this."""
     candidates: int | None = None
     """K, candidates (and queries) per episode, instead of the budget's."""
+    episode_steps: int | None = None
+    """Environment steps of every episode after the first, instead of the budget's."""
     render: bool = True
     """Render a clip of every candidate (the emulator does not need them)."""
     policy: PolicySettings = field(default_factory=PolicySettings)
@@ -87,15 +89,19 @@ class TransferConfig:
             raise ValueError(f"unknown budget {self.budget!r}; choose one of {', '.join(BUDGETS)}")
         if self.candidates is not None and self.candidates < 2:
             raise ValueError("candidates must be at least 2")
+        if self.episode_steps is not None and self.episode_steps < 1:
+            raise ValueError("episode steps must be at least 1")
         if not 0.0 <= self.beta <= 1.0:
             raise ValueError("beta must be in [0, 1]")
 
     @property
     def budget_settings(self) -> Budget:
         budget = BUDGETS[self.budget]
-        if self.candidates is None:
-            return budget
-        return dataclasses.replace(budget, candidates=self.candidates)
+        if self.candidates is not None:
+            budget = dataclasses.replace(budget, candidates=self.candidates)
+        if self.episode_steps is not None:
+            budget = dataclasses.replace(budget, episode_steps=self.episode_steps)
+        return budget
 
     @classmethod
     def for_task(cls, task: str, **fields: Any) -> TransferConfig:

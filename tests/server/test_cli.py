@@ -63,6 +63,13 @@ def test_bad_emulator_setting(capsys, tmp_path):
     assert code == 2 and "mistake_rate must be in [0, 1]" in err
 
 
+def test_bad_episode_steps(capsys, tmp_path):
+    code, _, err = _run(
+        capsys, "train", "--emulator", "--episode-steps", "0", "--data-dir", str(tmp_path)
+    )
+    assert code == 2 and err.count("\n") == 1 and "episode steps must be at least 1" in err
+
+
 def test_train_without_emulator_points_to_serve(capsys, tmp_path):
     code, _, err = _run(capsys, "train", "--data-dir", str(tmp_path))
     assert code == 2 and "winnow serve" in err

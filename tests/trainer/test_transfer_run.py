@@ -413,6 +413,15 @@ def test_candidates_override_the_budget():
         _config(candidates=1)
 
 
+def test_episode_steps_override_the_budget_after_the_first_episode():
+    budget = _config(episode_steps=5000).budget_settings
+    assert (budget.first_episode_steps, budget.episode_steps) == (4096, 5000)
+    assert _config(candidates=20, episode_steps=5000).budget_settings.candidates == 20
+    assert _config().budget_settings.episode_steps == 2048
+    with pytest.raises(ValueError, match="at least 1"):
+        _config(episode_steps=0)
+
+
 def test_a_loaded_learner_takes_the_learning_rates_it_is_given(tmp_path):
     import dataclasses
 
