@@ -20,18 +20,18 @@ of the deterministic policy, of all candidates, of the accepted ones and of the 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.stored_run import learner_after, open_run  # noqa: E402
 from trainer.emulator import Emulator, EmulatorSettings, hidden_cost  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import finished_run  # noqa: E402
 from trainer.types import Verdict  # noqa: E402
 
 
@@ -58,14 +58,7 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=50, help="of the deterministic policy")
     parser.add_argument("--png", type=Path, required=True)
     args = parser.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run)
     task = worker.task
     rng = np.random.default_rng(0)
     emulator = Emulator(EmulatorSettings(temperature=task.emulator_temperature), rng)
@@ -80,10 +73,7 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|")
     for k in args.episodes:
-        try:
-            policy = worker.learner_after(k).model.policy
-        except LookupError as exc:
-            parser.error(f"{args.run}: {exc}")
+        policy = learner_after(parser, worker, k).model.policy
         det = rollout(task, sb3_actor(policy, deterministic=True), args.rollouts, rng)
         det_cost = float(np.mean([t.target_cost for t in det]))
         rows = []

@@ -23,8 +23,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.stored_run import learner_after, open_run  # noqa: E402
 from trainer.report import shipped_references  # noqa: E402
-from trainer.run import finished_run  # noqa: E402
 from trainer.transfer import evaluate, train_policy  # noqa: E402
 
 
@@ -40,10 +40,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.steps <= 0 or not 0 < args.every <= args.steps:
         parser.error("--every must be in (0, --steps]")
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run, one_thread=False)
     task, config = worker.task, worker.config
     if config.policy.learn_std:
         parser.error(f"{args.run}: its learner learns its std; this script fixes it")
@@ -53,10 +50,7 @@ def main() -> None:
         parser.error(
             f"{task.name} has no shipped experts.json (run `winnow demos --task {task.name}`)"
         )
-    try:
-        learner = worker.learner_after(index)
-    except LookupError as exc:
-        parser.error(str(exc))
+    learner = learner_after(parser, worker, index)
     own = learner.model.policy.log_std.mean().item()
     training = [t for t, _ in worker.sets.training(index + 1)]
     print(f"{args.run}, the learner after episode {index} (its log std {own:.3f})\n")

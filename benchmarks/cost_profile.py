@@ -14,7 +14,6 @@ basic cost ``c_b`` over the horizon; it prints each one's totals, with ``C_tar =
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -23,9 +22,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.stored_run import learner_after, open_run  # noqa: E402
 from trainer.experts import basic_expert, load_experts, load_oracle  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import finished_run  # noqa: E402
 
 
 def profile(trajs) -> dict[str, np.ndarray]:
@@ -41,22 +40,12 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=50)
     parser.add_argument("--png", type=Path, required=True)
     args = parser.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run)
     task = worker.task
     rng = np.random.default_rng(0)
     curves: list[tuple[str, dict[str, np.ndarray]]] = []
     for k in args.episodes:
-        try:
-            learner = worker.learner_after(k)
-        except LookupError as exc:
-            parser.error(f"{args.run}: {exc}")
+        learner = learner_after(parser, worker, k)
         act = sb3_actor(learner.model.policy, deterministic=True)
         curves.append((f"Winnow, episode {k}", profile(rollout(task, act, args.rollouts, rng))))
     oracle = sb3_actor(load_oracle(task).policy, deterministic=True)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -32,9 +31,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.stored_run import open_run  # noqa: E402
 from trainer.emulator import hidden_cost  # noqa: E402
 from trainer.policy import candidate_log_std  # noqa: E402
-from trainer.run import finished_run  # noqa: E402
 from trainer.store import get_episode, list_candidates, selected_candidates  # noqa: E402
 from trainer.transfer import evaluate, sample_candidates  # noqa: E402
 from trainer.types import Trajectory  # noqa: E402
@@ -111,14 +110,7 @@ def main() -> None:
     args = parser.parse_args()
     extra = [a for a in args.overrides if a != "--"]
     overrides = [v for flag, v in zip(extra[::2], extra[1::2], strict=True) if flag == "--set"]
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run)
     config = worker.config.with_overrides(overrides)
     original = worker.config.irl
     if (config.irl.hidden, config.irl.state_only) != (original.hidden, original.state_only):

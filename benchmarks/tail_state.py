@@ -24,8 +24,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.stored_run import learner_after, open_run  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import finished_run  # noqa: E402
 from trainer.store import get_episode, list_candidates  # noqa: E402
 from trainer.types import Trajectory  # noqa: E402
 
@@ -45,10 +45,7 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=1.0, help="multiplies the printed values")
     parser.add_argument("--rollouts", type=int, default=20)
     args = parser.parse_args()
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run, one_thread=False)
     factory = worker.factory
     origin = np.zeros(len(args.dims)) if args.origin is None else np.array(args.origin)
     if origin.shape != (len(args.dims),):
@@ -67,10 +64,7 @@ def main() -> None:
     print("| episode | selected set | all candidates | deterministic policy |")
     print("|---|---|---|---|")
     for k in args.episodes:
-        try:
-            learner = worker.learner_after(k)
-        except LookupError as exc:
-            parser.error(f"{args.run}: {exc}")
+        learner = learner_after(parser, worker, k)
         with factory.begin() as session:
             episode = get_episode(session, worker.run_id, k)
             records = list_candidates(session, episode.id)

@@ -22,7 +22,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trainer.run import finished_run  # noqa: E402
+from benchmarks.stored_run import open_run  # noqa: E402
 from trainer.store import effective_verdicts, get_episode, list_candidates, majority  # noqa: E402
 from trainer.types import Trajectory, Verdict  # noqa: E402
 
@@ -57,10 +57,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, nargs="+", default=[3, 6, 9])
     parser.add_argument("--split", type=int, default=15, help="first step of the second part")
     args = parser.parse_args()
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run, one_thread=False)
     factory = worker.factory
     if not 0 < args.split < worker.task.horizon:
         parser.error(f"--split must be between 1 and {worker.task.horizon - 1}")

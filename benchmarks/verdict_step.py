@@ -17,20 +17,20 @@ that stores the matrices.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.stored_run import learner_after, open_run  # noqa: E402
 from trainer.emulator import hidden_cost  # noqa: E402
 from trainer.policy import verdict_step  # noqa: E402
 from trainer.report import shipped_references  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.run import finished_run  # noqa: E402
 from trainer.types import Verdict  # noqa: E402
 from trainer.worker import EXPLORATION_FILE  # noqa: E402
 
@@ -45,14 +45,7 @@ def main() -> None:
     args = parser.parse_args()
     if any(size <= 0 for size in args.sizes):
         parser.error("--sizes must be positive (size 0, the policy as trained, is always shown)")
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
-    try:
-        worker = finished_run(args.run)
-    except LookupError as exc:
-        parser.error(str(exc))
+    worker = open_run(parser, args.run)
     task = worker.task
     rng = np.random.default_rng(0)
     sizes = [0.0, *args.sizes]
@@ -69,12 +62,13 @@ def main() -> None:
         accepted = np.array([v is Verdict.ACCEPT for v in verdicts])
         judged = np.array([v is not None for v in verdicts])
         starts = [int(s) for s in rng.integers(2**31, size=args.rollouts)]  # the same for all
+        learner = learner_after(parser, worker, k)
+        weight = learner.model.policy.action_net.weight
+        trained = weight.detach().clone()
         rows = []
         for size in sizes:
-            try:
-                learner = worker.learner_after(k)
-            except LookupError as exc:
-                parser.error(f"{args.run}: {exc}")
+            with torch.no_grad():
+                weight.copy_(trained)  # each size moves the policy as trained
             moved = verdict_step(learner.model, matrices, accepted, judged, size) if size else 0.0
             actor = sb3_actor(learner.model.policy, deterministic=True)
             trajs = rollout(task, actor, args.rollouts, rng, seeds=starts)
