@@ -35,6 +35,11 @@ def tail_mean(trajs: list[Trajectory], dims: list[int], start: int) -> np.ndarra
     return np.mean([t.obs[start:, dims].mean(axis=0) for t in trajs], axis=0)
 
 
+def effort(trajs: list[Trajectory], start: int) -> float:
+    """Mean over trajectories and steps from ``start`` of ``|a_t|^2`` (actions as applied)."""
+    return float(np.mean([np.square(t.actions[start:]).sum(axis=1).mean() for t in trajs]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, required=True, help="data folder of a finished run")
@@ -44,6 +49,9 @@ def main() -> None:
     parser.add_argument("--origin", type=float, nargs="+", help="subtracted, one per dim")
     parser.add_argument("--scale", type=float, default=1.0, help="multiplies the printed values")
     parser.add_argument("--rollouts", type=int, default=20)
+    parser.add_argument(
+        "--effort", action="store_true", help="also print each set's mean |a|^2 per step"
+    )
     args = parser.parse_args()
     worker = open_run(parser, args.run, one_thread=False)
     factory = worker.factory
@@ -54,12 +62,15 @@ def main() -> None:
         parser.error(f"--from-step must be in [0, {worker.task.horizon})")
     rng = np.random.default_rng(0)
 
-    def show(values: np.ndarray) -> str:
-        return ", ".join(f"{v:+.1f}" for v in (values - origin) * args.scale)
+    def show(trajs: list[Trajectory]) -> str:
+        values = (tail_mean(trajs, args.dims, args.from_step) - origin) * args.scale
+        text = ", ".join(f"{v:+.1f}" for v in values)
+        return f"{text}; {effort(trajs, args.from_step):.2f}" if args.effort else text
 
     print(
         f"run {args.run}: mean of obs{args.dims} from step {args.from_step}, minus "
         f"{[float(v) for v in origin]}, times {args.scale}"
+        + ("; then mean |a|^2 per step" if args.effort else "")
     )
     print("| episode | selected set | all candidates | deterministic policy |")
     print("|---|---|---|---|")
@@ -72,11 +83,7 @@ def main() -> None:
         selected = [t for t, _ in worker.sets.selected_of(k)]
         act = sb3_actor(learner.model.policy, deterministic=True)
         det = rollout(worker.task, act, args.rollouts, rng)
-        print(
-            f"| {k} | {show(tail_mean(selected, args.dims, args.from_step))} | "
-            f"{show(tail_mean(batch, args.dims, args.from_step))} | "
-            f"{show(tail_mean(det, args.dims, args.from_step))} |"
-        )
+        print(f"| {k} | {show(selected)} | {show(batch)} | {show(det)} |")
 
 
 if __name__ == "__main__":
