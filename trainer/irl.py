@@ -53,6 +53,11 @@ class IRLSettings:
     judge ``C_h = C_tar - C_b``, blind to whatever both costs share, such as the effort a
     reacher's control cost charges; where the faster arm is the accepted one, the learned
     cost comes to favour large torques and nothing in the loop holds them down."""
+    action_bound_cost: float = 0.0
+    """``lambda`` of a ``-lambda |a - clip(a)|^2`` term in the policy's reward (0: none): the
+    part of a sampled action beyond the action box, which the environment clips away and the
+    cost net (fed the clipped action) never sees. Without it nothing pulls a mean that has
+    left the box back, and it can wander further out; inside the box it charges nothing."""
     selected_episodes: int = 1
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
@@ -82,6 +87,8 @@ class IRLSettings:
             raise ValueError(f"selected_episodes must be >= 1, got {self.selected_episodes}")
         if self.action_cost < 0:
             raise ValueError(f"action_cost must be >= 0, got {self.action_cost}")
+        if self.action_bound_cost < 0:
+            raise ValueError(f"action_bound_cost must be >= 0, got {self.action_bound_cost}")
         if self.rejected_episodes < 0:
             raise ValueError(f"rejected_episodes must be >= 0, got {self.rejected_episodes}")
 

@@ -273,7 +273,8 @@ class LearnedReward(BaseCallback):
         n_steps, n_envs = buf.rewards.shape
         obs = buf.observations.reshape(n_steps * n_envs, -1).astype(np.float32)
         low, high = self.model.action_space.low, self.model.action_space.high
-        actions = np.clip(buf.actions.reshape(n_steps * n_envs, -1), low, high).astype(np.float32)
+        sampled = buf.actions.reshape(n_steps * n_envs, -1)
+        actions = np.clip(sampled, low, high).astype(np.float32)
         self.replay.append(PairBatch(obs, actions))
         negatives = [*self.replay, *([self.rejected] if self.rejected is not None else [])]
         policy_pairs = PairBatch(
@@ -298,6 +299,7 @@ class LearnedReward(BaseCallback):
             # the GAIL comparison, -log(1 - D).
             reward = policy_reward(cost, log_pi, self.settings).numpy()
         reward -= self.settings.action_cost * np.square(actions).sum(axis=1)
+        reward -= self.settings.action_bound_cost * np.square(sampled - actions).sum(axis=1)
         self.reward_rms.update(reward)
         normalized = (reward - self.reward_rms.mean) / np.sqrt(self.reward_rms.var + 1e-8)
         # buf.rewards holds only SB3's time-limit bootstrap (gamma * V) since env reward is 0.

@@ -154,6 +154,38 @@ def test_action_cost_must_not_be_negative():
         IRLSettings(action_cost=-0.1)
 
 
+def test_action_bound_cost_charges_only_what_lies_beyond_the_box():
+    """``irl.action_bound_cost``: a policy held at one action (zero weights, almost no noise)
+    pays ``lambda |a - clip(a)|^2`` per step in its reward: nothing inside the box, and
+    ``(3 - 1)^2`` per coordinate where it asks for 3 of a box of [-1, 1]."""
+
+    def first_round_reward(mean: float, bound_cost: float) -> float:
+        learner, demos = _learner()
+        policy = learner.model.policy
+        with torch.no_grad():
+            policy.action_net.weight.zero_()
+            policy.action_net.bias.fill_(mean)
+            policy.log_std.fill_(-8.0)
+        stats = train_policy(
+            learner,
+            demos,
+            steps=SMALL.n_envs * SMALL.n_steps,
+            irl=IRLSettings(updates_first_round=5, action_bound_cost=bound_cost),
+            rng=np.random.default_rng(1),
+        )
+        return stats.learned_reward_mean
+
+    dims = TASK.make_env().action_space.shape[0]
+    assert first_round_reward(0.5, 1000.0) == pytest.approx(first_round_reward(0.5, 0.0))
+    outside = first_round_reward(3.0, 1000.0) - first_round_reward(3.0, 0.0)
+    assert outside == pytest.approx(-1000.0 * 4.0 * dims, rel=1e-2)
+
+
+def test_action_bound_cost_must_not_be_negative():
+    with pytest.raises(ValueError, match="action_bound_cost"):
+        IRLSettings(action_bound_cost=-1.0)
+
+
 def test_candidates_can_be_drawn_at_their_own_noise():
     """``policy.candidate_log_std``: the batch's first actions lie within that noise of the
     deterministic action, and the policy keeps its own log std for PPO."""
