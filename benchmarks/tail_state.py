@@ -40,6 +40,12 @@ def effort(trajs: list[Trajectory], start: int) -> float:
     return float(np.mean([np.square(t.actions[start:]).sum(axis=1).mean() for t in trajs]))
 
 
+def at_edge(trajs: list[Trajectory], start: int, low: np.ndarray, high: np.ndarray) -> float:
+    """Fraction of action components, over the steps from ``start``, at the box's edge."""
+    actions = np.concatenate([t.actions[start:] for t in trajs])
+    return float(np.mean((actions <= low + 1e-6) | (actions >= high - 1e-6)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, required=True, help="data folder of a finished run")
@@ -52,6 +58,11 @@ def main() -> None:
     parser.add_argument(
         "--effort", action="store_true", help="also print each set's mean |a|^2 per step"
     )
+    parser.add_argument(
+        "--edge",
+        action="store_true",
+        help="also print the fraction of action components at the action box's edge",
+    )
     args = parser.parse_args()
     worker = open_run(parser, args.run, one_thread=False)
     factory = worker.factory
@@ -61,11 +72,16 @@ def main() -> None:
     if not 0 <= args.from_step < worker.task.horizon:
         parser.error(f"--from-step must be in [0, {worker.task.horizon})")
     rng = np.random.default_rng(0)
+    box = worker.task.make_env().action_space
 
     def show(trajs: list[Trajectory]) -> str:
         values = (tail_mean(trajs, args.dims, args.from_step) - origin) * args.scale
         text = ", ".join(f"{v:+.1f}" for v in values)
-        return f"{text}; {effort(trajs, args.from_step):.2f}" if args.effort else text
+        if args.effort:
+            text += f"; {effort(trajs, args.from_step):.2f}"
+        if args.edge:
+            text += f"; {100 * at_edge(trajs, args.from_step, box.low, box.high):.0f} % at the edge"
+        return text
 
     print(
         f"run {args.run}: mean of obs{args.dims} from step {args.from_step}, minus "
