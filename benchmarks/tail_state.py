@@ -72,7 +72,9 @@ def main() -> None:
     if not 0 <= args.from_step < worker.task.horizon:
         parser.error(f"--from-step must be in [0, {worker.task.horizon})")
     rng = np.random.default_rng(0)
-    box = worker.task.make_env().action_space
+    env = worker.task.make_env()
+    box = env.action_space
+    env.close()
 
     def show(trajs: list[Trajectory]) -> str:
         values = (tail_mean(trajs, args.dims, args.from_step) - origin) * args.scale
@@ -87,6 +89,7 @@ def main() -> None:
         f"run {args.run}: mean of obs{args.dims} from step {args.from_step}, minus "
         f"{[float(v) for v in origin]}, times {args.scale}"
         + ("; then mean |a|^2 per step" if args.effort else "")
+        + ("; then the action components at the box's edge" if args.edge else "")
     )
     print("| episode | selected set | all candidates | deterministic policy |")
     print("|---|---|---|---|")
