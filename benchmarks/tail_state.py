@@ -19,6 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,11 +73,8 @@ def main() -> None:
     if not 0 <= args.from_step < worker.task.horizon:
         parser.error(f"--from-step must be in [0, {worker.task.horizon})")
     rng = np.random.default_rng(0)
-    env = worker.task.make_env()
-    box = env.action_space
-    env.close()
 
-    def show(trajs: list[Trajectory]) -> str:
+    def show(trajs: list[Trajectory], box: gym.spaces.Box) -> str:
         values = (tail_mean(trajs, args.dims, args.from_step) - origin) * args.scale
         text = ", ".join(f"{v:+.1f}" for v in values)
         if args.effort:
@@ -102,7 +100,8 @@ def main() -> None:
         selected = [t for t, _ in worker.sets.selected_of(k)]
         act = sb3_actor(learner.model.policy, deterministic=True)
         det = rollout(worker.task, act, args.rollouts, rng)
-        print(f"| {k} | {show(selected)} | {show(batch)} | {show(det)} |")
+        box = learner.model.action_space
+        print(f"| {k} | {show(selected, box)} | {show(batch, box)} | {show(det, box)} |")
 
 
 if __name__ == "__main__":

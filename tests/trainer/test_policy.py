@@ -175,7 +175,7 @@ def test_action_bound_cost_charges_only_what_lies_beyond_the_box():
         )
         return stats.learned_reward_mean
 
-    dims = TASK.make_env().action_space.shape[0]
+    dims = _learner()[0].model.action_space.shape[0]
     assert first_round_reward(0.5, 1000.0) == pytest.approx(first_round_reward(0.5, 0.0))
     outside = first_round_reward(3.0, 1000.0) - first_round_reward(3.0, 0.0)
     assert outside == pytest.approx(-1000.0 * 4.0 * dims, rel=1e-2)
