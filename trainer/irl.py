@@ -58,6 +58,15 @@ class IRLSettings:
     part of a sampled action beyond the action box, which the environment clips away and the
     cost net (fed the clipped action) never sees. Without it nothing pulls a mean that has
     left the box back, and it can wander further out; inside the box it charges nothing."""
+    basic_cost_weight: float = 0.0
+    """``w`` of a ``-w c_1(s, a)`` term in the policy's reward from episode 2 on (0: none),
+    where ``c_1`` is the cost net as it was at the end of episode 1, learned from ``B_0``
+    alone and frozen (read back from episode 1's checkpoint, so a resumed run has it too).
+    Not part of the paper's Algorithm 1. The verdicts judge ``C_h = C_tar - C_b``, blind to
+    what the two costs share (the control cost, staying upright, moving at all); the later
+    episodes' cost nets learn only what the verdicts tell apart, and where the basic task's
+    structure is part of the target (HalfCheetah's and the ant's ``c_tar = c_b + ...``),
+    ``c_1`` keeps rewarding it."""
     selected_episodes: int = 1
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
@@ -87,6 +96,8 @@ class IRLSettings:
             raise ValueError(f"selected_episodes must be >= 1, got {self.selected_episodes}")
         if self.action_cost < 0:
             raise ValueError(f"action_cost must be >= 0, got {self.action_cost}")
+        if self.basic_cost_weight < 0:
+            raise ValueError(f"basic_cost_weight must be >= 0, got {self.basic_cost_weight}")
         if self.action_bound_cost < 0:
             raise ValueError(f"action_bound_cost must be >= 0, got {self.action_bound_cost}")
         if self.rejected_episodes < 0:

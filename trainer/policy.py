@@ -252,9 +252,11 @@ class LearnedReward(BaseCallback):
         rng: np.random.Generator,
         value_warmup_rounds: int = 0,
         rejected: PairBatch | None = None,
+        basic_cost: CostNet | None = None,
     ) -> None:
         super().__init__()
         self.value_warmup_rounds = value_warmup_rounds
+        self.basic_cost = basic_cost
         self.rejected = rejected
         self.cost = cost
         self.optimizer = optimizer
@@ -298,6 +300,9 @@ class LearnedReward(BaseCallback):
             # entropy bonus (the log pi of the action as sampled, before clipping); or, in
             # the GAIL comparison, -log(1 - D).
             reward = policy_reward(cost, log_pi, self.settings).numpy()
+            if self.basic_cost is not None and self.settings.basic_cost_weight:
+                basic = self.basic_cost(torch.as_tensor(obs), torch.as_tensor(actions))
+                reward -= self.settings.basic_cost_weight * basic.numpy()
         reward -= self.settings.action_cost * np.square(actions).sum(axis=1)
         reward -= self.settings.action_bound_cost * np.square(sampled - actions).sum(axis=1)
         self.reward_rms.update(reward)

@@ -95,18 +95,7 @@ class Learner:
         )
         fix_std(model, policy)
         state = torch.load(directory / "irl.pt", weights_only=False)
-        width = state["obs_dim"]
-        act_dim = int(np.prod(env.action_space.shape))
-        cost = CostNet(
-            width - act_dim,
-            act_dim,
-            irl.hidden,
-            mean=np.zeros(width),
-            std=np.ones(width),
-            state_only=irl.state_only,
-            input_clip=irl.input_clip,
-        )
-        cost.load_state_dict(state["cost"])
+        cost = _cost_net(state, int(np.prod(env.action_space.shape)), irl)
         optimizer = make_optimizer(cost, irl)
         optimizer.load_state_dict(state["cost_optimizer"])
         for group in optimizer.param_groups:
@@ -114,6 +103,28 @@ class Learner:
         rms = RunningMeanStd(shape=())
         rms.mean, rms.var, rms.count = state["reward_rms"]
         return cls(model, cost, optimizer, rms)
+
+
+def _cost_net(state: dict, act_dim: int, irl: IRLSettings) -> CostNet:
+    width = state["obs_dim"]
+    cost = CostNet(
+        width - act_dim,
+        act_dim,
+        irl.hidden,
+        mean=np.zeros(width),
+        std=np.ones(width),
+        state_only=irl.state_only,
+        input_clip=irl.input_clip,
+    )
+    cost.load_state_dict(state["cost"])
+    return cost
+
+
+def load_cost(directory: Path, act_dim: int, irl: IRLSettings) -> CostNet:
+    """The cost net of a checkpoint, frozen (``irl.basic_cost_weight`` reads episode 1's)."""
+    cost = _cost_net(torch.load(directory / "irl.pt", weights_only=False), act_dim, irl)
+    cost.requires_grad_(False)
+    return cost.eval()
 
 
 @dataclass(frozen=True)
@@ -142,12 +153,14 @@ def train_policy(
     bc_epochs: int = 0,
     value_warmup_rounds: int = 0,
     rejected: list[Trajectory] | None = None,
+    basic_cost: CostNet | None = None,
     progress=None,
 ) -> TrainStats:
     """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``.
 
     With ``bc_epochs``, the policy mean is first fitted to ``B_{i-1}`` by behaviour cloning.
     ``rejected`` trajectories, if any, join the policy samples as D's negatives.
+    ``basic_cost`` is episode 1's frozen cost net (see ``IRLSettings.basic_cost_weight``).
     """
     selected_pairs = pairs(selected)
     if bc_epochs:
@@ -161,6 +174,7 @@ def train_policy(
         rng=rng,
         value_warmup_rounds=value_warmup_rounds,
         rejected=pairs(rejected) if rejected else None,
+        basic_cost=basic_cost,
     )
     callbacks = [callback] if progress is None else [callback, progress]
     learner.model.learn(total_timesteps=steps, callback=callbacks, reset_num_timesteps=False)

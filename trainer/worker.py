@@ -23,6 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from trainer.config import TransferConfig
 from trainer.episode_sets import EpisodeSets
 from trainer.experts import load_demos, shipped_dir
+from trainer.irl import CostNet
 from trainer.labelers import Labeler
 from trainer.policy import (
     candidate_log_std,
@@ -56,6 +57,7 @@ from trainer.transfer import (
     TrainStats,
     cost_correlation,
     evaluate,
+    load_cost,
     sample_candidates,
     select,
     train_policy,
@@ -222,9 +224,17 @@ class TransferWorker:
             bc_epochs=0 if index == 1 else policy.bc_epochs_per_episode,
             value_warmup_rounds=policy.value_warmup_rounds,
             rejected=self.sets.rejected(index) if self.config.irl.rejected_negatives else None,
+            basic_cost=self._basic_cost(index, learner),
             progress=progress,
         )
         return dataclasses.replace(stats, verdict_step=moved)
+
+    def _basic_cost(self, index: int, learner: Learner) -> CostNet | None:
+        """Episode 1's cost net, frozen, from its checkpoint (``irl.basic_cost_weight``)."""
+        if index == 1 or not self.config.irl.basic_cost_weight:
+            return None
+        act_dim = int(np.prod(learner.model.action_space.shape))
+        return load_cost(self.artifacts / "checkpoints" / "1", act_dim, self.config.irl)
 
     def _verdict_step(self, index: int, learner: Learner) -> float:
         """``policy.verdict_step``: the move that episode ``index - 1``'s verdicts point, from

@@ -186,6 +186,76 @@ def test_action_bound_cost_must_not_be_negative():
         IRLSettings(action_bound_cost=-1.0)
 
 
+def test_basic_cost_weight_charges_the_frozen_episode_1_cost(tmp_path):
+    """``irl.basic_cost_weight``: the policy's reward loses ``w c_1(s, a)``, with ``c_1`` read
+    back frozen from a checkpoint. A ``c_1`` made to cost 5 everywhere takes ``5 w`` off the
+    reward per step; the frozen net is not trained by the discriminator's round."""
+    from trainer.transfer import load_cost
+
+    saved, _ = _learner()
+    with torch.no_grad():
+        for param in saved.cost.mlp.parameters():
+            param.zero_()
+        saved.cost.mlp[-1].bias.fill_(5.0)
+    saved.save(tmp_path / "1")
+    dims = saved.model.action_space.shape[0]
+
+    def first_round_reward(weight: float) -> float:
+        learner, demos = _learner()
+        basic = load_cost(tmp_path / "1", dims, IRLSettings())
+        stats = train_policy(
+            learner,
+            demos,
+            steps=SMALL.n_envs * SMALL.n_steps,
+            irl=IRLSettings(updates_first_round=5, basic_cost_weight=weight),
+            rng=np.random.default_rng(1),
+            basic_cost=basic,
+        )
+        assert all(not p.requires_grad for p in basic.parameters())
+        assert float(basic.mlp[-1].bias) == 5.0
+        return stats.learned_reward_mean
+
+    assert first_round_reward(0.5) - first_round_reward(0.0) == pytest.approx(-2.5, rel=1e-3)
+
+
+def test_basic_cost_weight_must_not_be_negative():
+    with pytest.raises(ValueError, match="basic_cost_weight"):
+        IRLSettings(basic_cost_weight=-1.0)
+
+
+def test_worker_charges_episode_1_cost_from_episode_2(factory, data_dir, monkeypatch):
+    """With ``irl.basic_cost_weight`` the worker hands ``train_policy`` no basic cost in
+    episode 1 and, from episode 2, the cost net of episode 1's checkpoint."""
+    import trainer.worker
+    from trainer.config import TransferConfig
+    from trainer.emulator import Emulator, EmulatorSettings
+    from trainer.labelers import EmulatorLabeler
+    from trainer.run import resume_or_create
+    from trainer.worker import TransferWorker
+
+    seen = []
+    real = trainer.worker.train_policy
+
+    def spy(learner, *args, **kwargs):
+        basic = kwargs["basic_cost"]
+        seen.append(None if basic is None else basic.state_dict())
+        return real(learner, *args, **kwargs)
+
+    monkeypatch.setattr(trainer.worker, "train_policy", spy)
+    config = TransferConfig(task=TASK.name, budget="smoke", render=False).with_overrides(
+        ["irl.basic_cost_weight=1"]
+    )
+    run = resume_or_create(factory, config, data_dir)
+    emulator = Emulator(EmulatorSettings(temperature=1.0), np.random.default_rng(0))
+    worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
+    worker.run_all()
+    assert seen[0] is None and len(seen) == config.budget_settings.max_episodes
+    episode_1 = torch.load(worker.artifacts / "checkpoints" / "1" / "irl.pt", weights_only=False)
+    episode_1 = episode_1["cost"]
+    for state in seen[1:]:
+        assert all(torch.equal(state[k], episode_1[k]) for k in episode_1)
+
+
 def test_candidates_can_be_drawn_at_their_own_noise():
     """``policy.candidate_log_std``: the batch's first actions lie within that noise of the
     deterministic action, and the policy keeps its own log std for PPO."""
