@@ -66,7 +66,10 @@ class IRLSettings:
     what the two costs share (the control cost, staying upright, moving at all); the later
     episodes' cost nets learn only what the verdicts tell apart, and where the basic task's
     structure is part of the target (HalfCheetah's and the ant's ``c_tar = c_b + ...``),
-    ``c_1`` keeps rewarding it."""
+    ``c_1`` keeps rewarding it. Measured at weight 1 (benchmarks/RESULTS.md, "Episode 1's
+    cost as an anchor"): HalfCheetah 0.82 +- 0.05 at episode 10 against 0.73 +- 0.02 on
+    seeds 0-2, higher on each; the ant lower (0.13 and 0.45 on its first two seeds, where
+    the default's six seeds end at 0.48-0.69). Off until it is measured on more seeds."""
     selected_episodes: int = 1
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a
