@@ -154,6 +154,19 @@ def test_action_cost_must_not_be_negative():
         IRLSettings(action_cost=-0.1)
 
 
+def _one_round_reward(learner: Learner, demos: list, irl: IRLSettings, **kwargs) -> float:
+    """The mean learned reward of one PPO round (one rollout) against ``demos``."""
+    stats = train_policy(
+        learner,
+        demos,
+        steps=SMALL.n_envs * SMALL.n_steps,
+        irl=irl,
+        rng=np.random.default_rng(1),
+        **kwargs,
+    )
+    return stats.learned_reward_mean
+
+
 def test_action_bound_cost_charges_only_what_lies_beyond_the_box():
     """``irl.action_bound_cost``: a policy held at one action (zero weights, almost no noise)
     pays ``lambda |a - clip(a)|^2`` per step in its reward: nothing inside the box, and
@@ -166,14 +179,8 @@ def test_action_bound_cost_charges_only_what_lies_beyond_the_box():
             policy.action_net.weight.zero_()
             policy.action_net.bias.fill_(mean)
             policy.log_std.fill_(-8.0)
-        stats = train_policy(
-            learner,
-            demos,
-            steps=SMALL.n_envs * SMALL.n_steps,
-            irl=IRLSettings(updates_first_round=5, action_bound_cost=bound_cost),
-            rng=np.random.default_rng(1),
-        )
-        return stats.learned_reward_mean
+        irl = IRLSettings(updates_first_round=5, action_bound_cost=bound_cost)
+        return _one_round_reward(learner, demos, irl)
 
     dims = _learner()[0].model.action_space.shape[0]
     assert first_round_reward(0.5, 1000.0) == pytest.approx(first_round_reward(0.5, 0.0))
@@ -203,17 +210,11 @@ def test_basic_cost_weight_charges_the_frozen_episode_1_cost(tmp_path):
     def first_round_reward(weight: float) -> float:
         learner, demos = _learner()
         basic = load_cost(tmp_path / "1", dims, IRLSettings())
-        stats = train_policy(
-            learner,
-            demos,
-            steps=SMALL.n_envs * SMALL.n_steps,
-            irl=IRLSettings(updates_first_round=5, basic_cost_weight=weight),
-            rng=np.random.default_rng(1),
-            basic_cost=basic,
-        )
+        irl = IRLSettings(updates_first_round=5, basic_cost_weight=weight)
+        reward = _one_round_reward(learner, demos, irl, basic_cost=basic)
         assert all(not p.requires_grad for p in basic.parameters())
         assert float(basic.mlp[-1].bias) == 5.0
-        return stats.learned_reward_mean
+        return reward
 
     assert first_round_reward(0.5) - first_round_reward(0.0) == pytest.approx(-2.5, rel=1e-3)
 
@@ -225,7 +226,11 @@ def test_basic_cost_weight_must_not_be_negative():
 
 def test_worker_charges_episode_1_cost_from_episode_2(factory, data_dir, monkeypatch):
     """With ``irl.basic_cost_weight`` the worker hands ``train_policy`` no basic cost in
-    episode 1 and, from episode 2, the cost net of episode 1's checkpoint."""
+    episode 1 and, from episode 2, the cost net of episode 1's checkpoint (three episodes,
+    so that episode 3 gets episode 1's net and not the last checkpoint's)."""
+    import dataclasses
+
+    import trainer.config
     import trainer.worker
     from trainer.config import TransferConfig
     from trainer.emulator import Emulator, EmulatorSettings
@@ -242,6 +247,8 @@ def test_worker_charges_episode_1_cost_from_episode_2(factory, data_dir, monkeyp
         return real(learner, *args, **kwargs)
 
     monkeypatch.setattr(trainer.worker, "train_policy", spy)
+    smoke = trainer.config.BUDGETS["smoke"]
+    monkeypatch.setitem(trainer.config.BUDGETS, "smoke", dataclasses.replace(smoke, max_episodes=3))
     config = TransferConfig(task=TASK.name, budget="smoke", render=False).with_overrides(
         ["irl.basic_cost_weight=1"]
     )
@@ -249,11 +256,17 @@ def test_worker_charges_episode_1_cost_from_episode_2(factory, data_dir, monkeyp
     emulator = Emulator(EmulatorSettings(temperature=1.0), np.random.default_rng(0))
     worker = TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir)
     worker.run_all()
-    assert seen[0] is None and len(seen) == config.budget_settings.max_episodes
-    episode_1 = torch.load(worker.artifacts / "checkpoints" / "1" / "irl.pt", weights_only=False)
-    episode_1 = episode_1["cost"]
-    for state in seen[1:]:
-        assert all(torch.equal(state[k], episode_1[k]) for k in episode_1)
+    assert seen[0] is None and len(seen) == 3
+
+    def checkpoint_cost(index: int) -> dict:
+        path = worker.artifacts / "checkpoints" / str(index) / "irl.pt"
+        return torch.load(path, weights_only=False)["cost"]
+
+    def same(a: dict, b: dict) -> bool:
+        return all(torch.equal(a[k], b[k]) for k in b)
+
+    assert same(seen[1], checkpoint_cost(1)) and same(seen[2], checkpoint_cost(1))
+    assert not same(seen[2], checkpoint_cost(2))
 
 
 def test_candidates_can_be_drawn_at_their_own_noise():
