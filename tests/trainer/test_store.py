@@ -128,28 +128,44 @@ def test_processes_starting_together_make_the_tables_once(
         empty = store.make_engine(url)
         store.Base.metadata.drop_all(empty)
         empty.dispose()
-    barrier = threading.Barrier(4)
-    errors: list[BaseException] = []
-
-    def start() -> None:
-        barrier.wait()
-        try:
-            store.make_engine(url).dispose()
-        except BaseException as error:  # reported by the main thread
-            errors.append(error)
-
-    threads = [threading.Thread(target=start) for _ in range(4)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(timeout=30)
-    assert errors == []
+    assert _make_engines_together(url) == []
     engine = store.make_engine(url)
     try:
         with store.session_factory(engine).begin() as session:
             assert store.list_runs(session) == []
     finally:
         engine.dispose()
+
+
+@pytest.mark.sqlite_only
+def test_connections_opening_fresh_files_together_all_get_wal(tmp_path: Path) -> None:
+    # Without the retry in _switch_to_wal, one trial in about seven failed with "database is
+    # locked"; forty trials make a miss of that bug unlikely (0.86**40 < 0.3 %).
+    for trial in range(40):
+        data_dir = tmp_path / f"fresh-{trial}"
+        assert _make_engines_together(store.sqlite_url(data_dir)) == [], f"trial {trial}"
+        with sqlite3.connect(data_dir / "winnow.db") as check:
+            assert check.execute("PRAGMA journal_mode").fetchone() == ("wal",)
+
+
+def _make_engines_together(url: str, count: int = 4) -> list[BaseException]:
+    """Make ``count`` engines for ``url`` in threads released at once; the errors raised."""
+    barrier = threading.Barrier(count)
+    errors: list[BaseException] = []
+
+    def start() -> None:
+        barrier.wait()
+        try:
+            store.make_engine(url).dispose()
+        except BaseException as error:  # reported by the caller
+            errors.append(error)
+
+    threads = [threading.Thread(target=start) for _ in range(count)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=30)
+    return errors
 
 
 # --- round trip ---------------------------------------------------------------------------
