@@ -69,8 +69,8 @@ class IRLSettings:
     ``c_1`` keeps rewarding it. Measured at weight 1 (benchmarks/RESULTS.md, "Episode 1's
     cost as an anchor"): HalfCheetah 0.80 +- 0.05 at episode 10 against 0.74 +- 0.05 (6
     seeds), and 0.91 +- 0.02 with demos and learner at noise 0.1 and the ``paper`` budget
-    (3 seeds, the bar); the ant lower, 0.30 +- 0.13 against 0.55 +- 0.07 (3 and 6 seeds).
-    Off by default until HalfCheetah's default is measured with it."""
+    (3 seeds; 0.87 +- 0.04 on 6); the ant lower, 0.30 +- 0.13 against 0.55 +- 0.07 (3 and 6
+    seeds). Off by default; HalfCheetah's task turns it on (``learner_overrides``)."""
     selected_episodes: int = 1
     """Episodes whose selected sets the discriminator trains on: 1 is ``B_{i-1}`` alone
     (Algorithm 1); ``n`` pools ``B_{i-n} .. B_{i-1}`` (never ``B_0`` after episode 1), a

@@ -32,7 +32,7 @@ DT = 0.05
 VX = 8
 """Index of the torso's x velocity ``qvel[0]`` in the observation."""
 CONTROL_WEIGHT = 0.1
-NOISE_STD = 0.15
+NOISE_STD = 0.1
 """Action noise of the demonstrations and of the learner's exploration (they must agree: see
 ``TASK`` below)."""
 
@@ -114,14 +114,21 @@ TASK = register(
         # learner of the demos' noise"): score 0.45 +- 0.01 at episode 10 against gSDE's
         # -0.12 +- 0.07. Without the -log pi reward term that such a learner drops
         # (gaussian_exploration), 0.54 +- 0.01 ("HalfCheetah without the -log pi term").
-        # Std 0.15 for both, not the default 0.3: a learner at 0.3 learns a gait that runs
+        # Std 0.1 for both, not the default 0.3: a learner at 0.3 learns a gait that runs
         # well under that noise (as well as the oracle does under it) and whose mean is slow.
-        # Score at episode 10, 6 seeds each: 0.3 0.53 +- 0.06, 0.1 0.70 +- 0.10, 0.15
-        # 0.74 +- 0.05, above 0.1 in every episode from the second (3 seeds: 0.05 0.21 +-
-        # 0.20, 0.2 0.60 +- 0.04; "HalfCheetah: the policy under its own noise" and
-        # "HalfCheetah: noise 0.15 on six seeds").
+        # Score at episode 10 without episode 1's cost (below), 6 seeds each: 0.3 0.53 +-
+        # 0.06, 0.1 0.70 +- 0.10, 0.15 0.74 +- 0.05 (3 seeds: 0.05 0.21 +- 0.20, 0.2 0.60
+        # +- 0.04; "HalfCheetah: the policy under its own noise", "HalfCheetah: noise 0.15
+        # on six seeds"). With it, 0.1 and 0.15 are level at the default budget (0.82 on
+        # seeds 0-2 each) and 0.1 is ahead at the paper budget (0.91 +- 0.02 on seeds 0-2,
+        # 0.87 +- 0.04 on 6, against 0.15's 0.80 +- 0.06 on seeds 0-2; "HalfCheetah with episode
+        # 1's cost by default").
         demo_noise_std=NOISE_STD,
-        learner_overrides=gaussian_exploration(NOISE_STD),
+        # Episode 1's cost kept in the policy's reward (irl.basic_cost_weight): the verdicts
+        # rate c_h = v_x alone, and c_1 keeps rewarding what c_b and c_tar share (the
+        # control cost, a gait that runs). 6 seeds at noise 0.15, default budget: 0.80 +-
+        # 0.05 against 0.74 +- 0.05 ("Episode 1's cost as an anchor").
+        learner_overrides=(*gaussian_exploration(NOISE_STD), "irl.basic_cost_weight=1"),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 422 to 601, backward
         # -1135 to -816 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
