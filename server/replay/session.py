@@ -30,6 +30,9 @@ from server.replay.scene import SceneCopy
 
 logger = logging.getLogger(__name__)
 
+IDLE_STATUS = "Enter candidate ids and press Load."
+"""The status line until the first load (from the link's path, or the GUI) has finished."""
+
 Layout = Literal["side by side", "ghosts"]
 LAYOUTS: tuple[Layout, ...] = ("side by side", "ghosts")
 LoadCandidate = Callable[[int], ReplayItem]
@@ -84,7 +87,7 @@ class ReplaySession:
             self._loop = gui.add_checkbox("Loop", True)
             self._follow = gui.add_checkbox("Follow", False, hint="Camera follows candidate 1")
             self._costs = gui.add_markdown("")
-            self._status = gui.add_markdown("Enter candidate ids and press Load.")
+            self._status = gui.add_markdown(IDLE_STATUS)
         self._load_button.on_click(lambda _: self._load_from_field())
         self._layout.on_update(lambda e: self.set_layout(e.target.value))
         self._play.on_click(lambda _: self.set_playing(not self.playback.playing))

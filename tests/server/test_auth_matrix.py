@@ -225,6 +225,7 @@ def test_the_replay_websocket_shows_each_principal_only_their_candidates(world):
     when their token is revoked; a hand-made path or someone else's candidate shows nothing."""
     from urllib.parse import parse_qs, urlsplit
 
+    from server.replay.session import IDLE_STATUS
     from tests.server.test_replay import fake_client, wait_for
 
     replay = world.client.app.state.replay
@@ -246,6 +247,9 @@ def test_the_replay_websocket_shows_each_principal_only_their_candidates(world):
         with fake_client(replay.port, path):
             assert wait_for(lambda: len(set(replay.sessions()) - before) == 1)
             (session,) = (s for k, s in replay.sessions().items() if k not in before)
+            # The session is listed before it has loaded its path's candidates; a load now
+            # would race that one, which may overwrite this load's status line (it did in CI).
+            assert wait_for(lambda: session._status.content != IDLE_STATUS)
             loaded = session.load([candidate])
             assert loaded or "may show" in session.cost_text + session._status.content
             return loaded
