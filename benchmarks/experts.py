@@ -1,6 +1,7 @@
 """Learning curves of the shipped PPO experts and oracles (from `winnow demos`).
 
     python benchmarks/experts.py   # writes benchmarks/figures/experts-<task>.png, prints tables
+    python benchmarks/experts.py --tasks halfcheetah-backward   # those tasks only
 
 The oracle is PPO on c_tar, from random initialization unless the task names a mode expert to
 start from (``Task.oracle_init_mode``): its curve shows whether it converged (a weak oracle
@@ -22,7 +23,13 @@ from trainer.tasks import all_tasks  # noqa: E402
 
 
 def main() -> None:
+    import argparse
+
     import matplotlib
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", help="task names (default: every shipped task)")
+    args = parser.parse_args()
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -35,7 +42,7 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for task in all_tasks():
         path = shipped_dir(task) / "experts.json"
-        if not path.exists():
+        if not path.exists() or (args.tasks and task.name not in args.tasks):
             continue
         rep = json.loads(path.read_text())
         fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
@@ -83,11 +90,12 @@ def main() -> None:
     if "humanoid" in shipped_demos:
         humanoid_upright_steps(shipped_demos["humanoid"])
     single = {k: v for k, v in shipped_demos.items() if k in ("hopper", "walker2d", "humanoid")}
-    learner_noise(single)
-    input_scaling(single)
-    discriminator_at_start(
-        {k: v for k, v in shipped_demos.items() if k in ("reacher-two-targets", *single)}
-    )
+    if single:
+        learner_noise(single)
+        input_scaling(single)
+    with_d = {k: v for k, v in shipped_demos.items() if k in ("reacher-two-targets", *single)}
+    if with_d:
+        discriminator_at_start(with_d)
 
 
 def humanoid_upright_steps(demos: list, rollouts: int = 10) -> None:

@@ -119,10 +119,10 @@ TASK = register(
         # Score at episode 10 without episode 1's cost (below), 6 seeds each: 0.3 0.53 +-
         # 0.06, 0.1 0.70 +- 0.10, 0.15 0.74 +- 0.05 (3 seeds: 0.05 0.21 +- 0.20, 0.2 0.60
         # +- 0.04; "HalfCheetah: the policy under its own noise", "HalfCheetah: noise 0.15
-        # on six seeds"). With it, 0.1 and 0.15 are level at the default budget (0.82 on
-        # seeds 0-2 each) and 0.1 is ahead at the paper budget (0.91 +- 0.02 on seeds 0-2,
-        # 0.87 +- 0.04 on 6, against 0.15's 0.80 +- 0.06 on seeds 0-2; "HalfCheetah with episode
-        # 1's cost by default").
+        # on six seeds"). With it, 0.1 and 0.15 are level at the default budget (0.82 +-
+        # 0.03 and 0.80 +- 0.05, 6 seeds) and 0.1 is ahead at the paper budget (0.91 +-
+        # 0.02 on seeds 0-2, 0.87 +- 0.04 on 6, against 0.15's 0.80 +- 0.06 on seeds 0-2;
+        # "HalfCheetah with episode 1's cost by default").
         demo_noise_std=NOISE_STD,
         # Episode 1's cost kept in the policy's reward (irl.basic_cost_weight): the verdicts
         # rate c_h = v_x alone, and c_1 keeps rewarding what c_b and c_tar share (the
@@ -130,9 +130,9 @@ TASK = register(
         # 0.05 against 0.74 +- 0.05 ("Episode 1's cost as an anchor").
         learner_overrides=(*gaussian_exploration(NOISE_STD), "irl.basic_cost_weight=1"),
         renderer="trainer.tasks.halfcheetah:make_renderer",
-        # C_h of the shipped demos (benchmarks/experts.py): forward 422 to 601, backward
-        # -1135 to -816 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
-        # T = 100, a forward demo next to a backward one (C_h at least 1,238 higher) is
+        # C_h of the shipped demos (benchmarks/experts.py): forward 470 to 620, backward
+        # -1168 to -987 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
+        # T = 100, a forward demo next to a backward one (C_h at least 1,457 higher) is
         # accepted with p < 1e-5, and a backward runner 1 m/s slower than the batch's best
         # (C_h 200 higher) with p = exp(-2) = 0.14: the verdicts rank speed as well as
         # direction.
