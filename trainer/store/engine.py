@@ -136,10 +136,10 @@ def session_factory(engine: Engine, *, read_only: bool = False) -> sessionmaker[
 def _switch_to_wal(cursor: Any) -> None:
     """Put the database file in WAL mode, waiting while another connection does the same.
 
-    The switch needs the file's exclusive lock, and SQLite does not call the busy handler
-    for it when the connection already holds a shared lock on the file (it would deadlock),
-    so connections opening a fresh file together failed at once with "database is locked"
-    (in 24 and 32 of 200 trials of four threads before this retry, none of 300 after).
+    The switch needs the file's exclusive lock. Connections opening a fresh file together
+    failed at once with "database is locked", busy timeout or not (it is set before this;
+    presumably SQLite skips the busy handler where waiting could deadlock): in 24 and 32 of
+    200 trials of four threads before this retry, none of 300 after.
     WAL mode is kept in the file, so only the first opening of a new file waits here; it
     retries for up to ``BUSY_TIMEOUT_MS``.
     """
