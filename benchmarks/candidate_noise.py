@@ -11,10 +11,18 @@ lets the task's emulator judge them (with its rejection cap), and prints the tru
 of the deterministic policy, of all candidates, of the accepted ones and of the best tenth
 (by the emulator's hidden cost). Nothing is trained.
 
+With ``--weight-stds`` it draws the candidates another way instead: each is the noiseless
+policy with its action layer's weights moved by its own matrix of N(0, sigma^2) entries, kept
+for the whole trajectory (the form of a gSDE candidate, ``latent(s) @ E`` on the mean, for a
+learner that explores per step). Whether such candidates can beat the noiseless policy says
+whether its gait is a local peak in parameter space: if every spread makes the accepted half
+worse, the verdicts have nothing nearby to point at.
+
     python benchmarks/candidate_noise.py \
         --run benchmarks/out/transfer-g95-rn-k100/reacher-two-targets-seed1 \
         --episodes 2 5 8 --log-stds -2.5 -3.0 -3.5 -4.0 -4.5 \
         --png benchmarks/figures/candidate-noise-reacher.png
+    python benchmarks/candidate_noise.py --run ... --weight-stds 0 0.003 0.006 0.012 --png ...
 """
 
 from __future__ import annotations
@@ -49,11 +57,33 @@ def judge_batch(trajs, emulator: Emulator) -> dict[str, float]:
     }
 
 
+def weight_noise_actor(policy, sigma: float, k: int, generator: torch.Generator):
+    """Action function of ``k`` noiseless copies of an SB3 policy, each with its action
+    layer's weights moved by its own N(0, sigma^2) matrix (raw actions; ``rollout`` clips)."""
+    net = policy.action_net
+    moves = torch.randn(k, net.in_features, net.out_features, generator=generator) * sigma
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            tensor = torch.as_tensor(obs, dtype=torch.float32)
+            features = policy.extract_features(tensor, policy.pi_features_extractor)
+            latent = policy.mlp_extractor.forward_actor(features)
+            return (net(latent) + torch.einsum("bi,bij->bj", latent, moves)).numpy()
+
+    return act
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, required=True, help="data folder of a finished run")
     parser.add_argument("--episodes", type=int, nargs="+", default=[2, 5, 8])
     parser.add_argument("--log-stds", type=float, nargs="+", default=[-2.5, -3.0, -3.5, -4.0])
+    parser.add_argument(
+        "--weight-stds",
+        type=float,
+        nargs="+",
+        help="draw the candidates by moving the action layer's weights instead (see above)",
+    )
     parser.add_argument("--candidates", type=int, default=100, help="K per log std")
     parser.add_argument("--rollouts", type=int, default=50, help="of the deterministic policy")
     parser.add_argument("--png", type=Path, required=True)
@@ -61,14 +91,18 @@ def main() -> None:
     worker = open_run(parser, args.run)
     task = worker.task
     rng = np.random.default_rng(0)
+    generator = torch.Generator().manual_seed(0)
+    spreads = args.weight_stds if args.weight_stds else args.log_stds
+    spread_name = "weight std" if args.weight_stds else "log std"
     emulator = Emulator(EmulatorSettings(temperature=task.emulator_temperature), rng)
     results: dict[int, tuple[float, list[dict[str, float]]]] = {}
     print(
         f"run {args.run}: K = {args.candidates} candidates per log std, emulator T = "
         f"{task.emulator_temperature}; true target cost (the oracle's is the floor)"
+        + ("; candidates move the action layer's weights" if args.weight_stds else "")
     )
     print(
-        "| episode | log std | deterministic | all candidates | accepted | best tenth "
+        f"| episode | {spread_name} | deterministic | all candidates | accepted | best tenth "
         "| std of C_h |"
     )
     print("|---|---|---|---|---|---|---|")
@@ -77,14 +111,17 @@ def main() -> None:
         det = rollout(task, sb3_actor(policy, deterministic=True), args.rollouts, rng)
         det_cost = float(np.mean([t.target_cost for t in det]))
         rows = []
-        for log_std in args.log_stds:
-            with torch.no_grad():
-                policy.log_std.fill_(log_std)
-            actor = sb3_actor(policy, deterministic=False, batch=args.candidates)
+        for spread in spreads:
+            if args.weight_stds:
+                actor = weight_noise_actor(policy, spread, args.candidates, generator)
+            else:
+                with torch.no_grad():
+                    policy.log_std.fill_(spread)
+                actor = sb3_actor(policy, deterministic=False, batch=args.candidates)
             row = judge_batch(rollout(task, actor, args.candidates, rng), emulator)
             rows.append(row)
             print(
-                f"| {k} | {log_std:.2f} | {det_cost:.2f} | {row['all']:.2f} | "
+                f"| {k} | {spread:.3g} | {det_cost:.2f} | {row['all']:.2f} | "
                 f"{row['accepted']:.2f} | {row['best_tenth']:.2f} | {row['hidden_std']:.2f} |"
             )
         results[k] = (det_cost, rows)
@@ -103,10 +140,10 @@ def main() -> None:
             ("accepted", "accepted", "C1-"),
             ("best_tenth", "best tenth", "C2-"),
         ):
-            ax.plot(args.log_stds, [r[key] for r in rows], style, marker="o", label=label)
+            ax.plot(spreads, [r[key] for r in rows], style, marker="o", label=label)
         ax.axhline(det_cost, color="black", ls="--", label="deterministic policy")
         ax.set_title(f"after episode {k}")
-        ax.set_xlabel("log std of the candidates")
+        ax.set_xlabel(f"{spread_name} of the candidates")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("true target cost (lower is better)")
     axes[0][0].legend(fontsize=7)
