@@ -72,8 +72,11 @@ class PolicySettings:
     episodes before it at the policy's own noise. Wide first batches can tell the directions
     apart (narrow candidates of a policy that runs one way all run that way), narrower later
     ones the speeds within the direction the verdicts chose. Measured there (6 seeds,
-    log std -2.5 from episode 2, benchmarks/RESULTS.md): every seed runs backward, the
-    mean level with the policy's own noise (0.55 against 0.53 at episode 10), hence off."""
+    log std -2.5 from episode 2 at a learner noise of 0.3, benchmarks/RESULTS.md): every
+    seed runs backward, the mean level with the policy's own noise (0.55 against 0.53 at
+    episode 10). At the learner noise of 0.1 that HalfCheetah uses now, log std -3.0 from
+    episode 2 lifts the default budget from 0.82 to 0.87 (6 seeds), so that task turns it
+    on; off by default."""
     log_std_decay: float = 0.0
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer

@@ -128,7 +128,18 @@ TASK = register(
         # rate c_h = v_x alone, and c_1 keeps rewarding what c_b and c_tar share (the
         # control cost, a gait that runs). 6 seeds at noise 0.15, default budget: 0.80 +-
         # 0.05 against 0.74 +- 0.05 ("Episode 1's cost as an anchor").
-        learner_overrides=(*gaussian_exploration(NOISE_STD), "irl.basic_cost_weight=1"),
+        # From episode 2 the candidates are drawn at log std -3.0 (std 0.05) while PPO keeps
+        # exploring at 0.1: at the policy's own noise the accepted half ran slower than the
+        # noiseless policy that is scored (-2,095 against -2,219 on c_tar at episode 10);
+        # episode 1's batch stays wide, so it still tells the two directions apart. 6 seeds,
+        # default budget 0.87 +- 0.04 against 0.82 +- 0.03, paper budget 0.87 +- 0.04 as
+        # before ("HalfCheetah: candidates at half the noise from episode 2").
+        learner_overrides=(
+            *gaussian_exploration(NOISE_STD),
+            "irl.basic_cost_weight=1",
+            "policy.candidate_log_std=-3.0",
+            "policy.candidate_log_std_from=2",
+        ),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 470 to 620, backward
         # -1168 to -987 (with the demos' action noise). By exp(-(C_h - min C_h) / T) with
