@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import math
 import sqlite3
 import threading
@@ -128,7 +129,7 @@ def test_processes_starting_together_make_the_tables_once(
         empty = store.make_engine(url)
         store.Base.metadata.drop_all(empty)
         empty.dispose()
-    assert _make_engines_together(url) == []
+    assert [str(error) for error in _make_engines_together(url)] == []  # str names the SQL
     engine = store.make_engine(url)
     try:
         with store.session_factory(engine).begin() as session:
@@ -139,13 +140,39 @@ def test_processes_starting_together_make_the_tables_once(
 
 @pytest.mark.sqlite_only
 def test_connections_opening_fresh_files_together_all_get_wal(tmp_path: Path) -> None:
-    # Without the retry in _switch_to_wal, one trial in about seven failed with "database is
-    # locked"; forty trials make a miss of that bug unlikely (0.86**40 < 0.3 %).
+    # Without the retry in _switch_to_wal (and before the setup lock), one trial in about
+    # seven failed with "database is locked"; forty trials make a miss of that bug unlikely
+    # (0.86**40 < 0.3 %).
     for trial in range(40):
         data_dir = tmp_path / f"fresh-{trial}"
-        assert _make_engines_together(store.sqlite_url(data_dir)) == [], f"trial {trial}"
+        errors = [str(error) for error in _make_engines_together(store.sqlite_url(data_dir))]
+        assert errors == [], f"trial {trial}"
         with sqlite3.connect(data_dir / "winnow.db") as check:
             assert check.execute("PRAGMA journal_mode").fetchone() == ("wal",)
+
+
+@pytest.mark.sqlite_only
+def test_a_fresh_file_is_set_up_by_one_process_at_a_time(tmp_path: Path) -> None:
+    url = store.sqlite_url(tmp_path)
+    done = threading.Event()
+
+    def make() -> None:
+        store.make_engine(url).dispose()
+        done.set()
+
+    with open(tmp_path / "winnow.db.setup-lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # as another process setting the file up would
+        maker = threading.Thread(target=make)
+        maker.start()
+        assert not done.wait(timeout=0.5)  # it waits for the turn
+        check = sqlite3.connect(tmp_path / "winnow.db")
+        try:
+            tables = check.execute("SELECT count(*) FROM sqlite_master WHERE type = 'table'")
+            assert tables.fetchone() == (0,)
+        finally:
+            check.close()
+    maker.join(timeout=30)
+    assert done.is_set()
 
 
 def _make_engines_together(url: str, count: int = 4) -> list[BaseException]:

@@ -28,11 +28,14 @@ the worker's entry point) and disposes of it.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import logging
 import math
 import sqlite3
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +80,10 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
     backend = parsed.get_backend_name()
     is_sqlite = backend == "sqlite"
     database = parsed.database or ""
-    if is_sqlite and database and database != ":memory:" and not database.startswith("file:"):
+    is_sqlite_file = (
+        is_sqlite and bool(database) and database != ":memory:" and not database.startswith("file:")
+    )
+    if is_sqlite_file:
         # SQLite creates the file but not its folder.
         Path(database).parent.mkdir(parents=True, exist_ok=True)
     if backend == "postgresql":
@@ -86,7 +92,13 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
     engine = create_engine(url, **kwargs)
     if is_sqlite:
         _configure_sqlite(engine)
-        Base.metadata.create_all(engine)
+        # The first connection switches the file to WAL and create_all makes the tables;
+        # processes opening a fresh file together still failed now and then with "database is
+        # locked" at some step SQLite does not wait at (once in a CI run, after the WAL retry),
+        # so they take turns.
+        lock = _setup_lock(Path(database)) if is_sqlite_file else contextlib.nullcontext()
+        with lock:
+            Base.metadata.create_all(engine)
     elif backend == "postgresql":
         # Server processes started together would race to make the tables, and all but one
         # fail ("duplicate key ... pg_type"); PostgreSQL's DDL is transactional, so making
@@ -98,6 +110,27 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
         Base.metadata.create_all(engine)
     logger.info("store engine ready: %s", engine.url.render_as_string(hide_password=True))
     return engine
+
+
+@contextlib.contextmanager
+def _setup_lock(database: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``<database>.setup-lock`` (a file next to the database).
+
+    ``flock`` locks conflict between open files, so threads of one process take turns too; the
+    lock goes with the file descriptor, so a killed process never leaves it held. Where the
+    lock file cannot be made (a read-only folder), there is no turn to take: nothing can
+    create the database there either.
+    """
+    with contextlib.ExitStack() as stack:
+        try:
+            handle = stack.enter_context(
+                open(database.with_name(database.name + ".setup-lock"), "a")
+            )
+        except OSError:
+            handle = None
+        if handle is not None:
+            fcntl.flock(handle, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def finite_json_dumps(value: Any) -> str:
