@@ -141,8 +141,19 @@ TASK = register(
         # noise-0.3 demos (-0.28 for gSDE on these demos, 1 seed); with the rejected
         # candidates as D's negatives too (irl.rejected_negatives, as the reacher has it)
         # 0.55 +- 0.07 on 6 seeds, higher on 4 of them.
+        # From episode 2 the candidates are drawn at log std -2.2 (std 0.11) while PPO keeps
+        # exploring at 0.15: 0.69 +- 0.06 at episode 10 on 6 seeds against 0.55 +- 0.07,
+        # every seed higher (+0.03 to +0.21). Narrower
+        # (-2.6, std 0.074) lifted most seeds more but sank one into a slow +y gait whichever
+        # episode it started at, since a narrow batch holds nothing much faster to choose
+        # ("Ant: candidates at two thirds of the noise from episode 2").
         demo_noise_std=NOISE_STD,
-        learner_overrides=(*gaussian_exploration(NOISE_STD), "irl.rejected_negatives=true"),
+        learner_overrides=(
+            *gaussian_exploration(NOISE_STD),
+            "irl.rejected_negatives=true",
+            "policy.candidate_log_std=-2.2",
+            "policy.candidate_log_std_from=2",
+        ),
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
         # evaluations while the other core was busy). The oracle gets twice a mode expert's
