@@ -76,7 +76,9 @@ class PolicySettings:
     seed runs backward, the mean level with the policy's own noise (0.55 against 0.53 at
     episode 10). At the learner noise of 0.1 that HalfCheetah uses now, log std -3.0 from
     episode 2 lifts the default budget from 0.82 to 0.87 (6 seeds), so that task turns it
-    on; off by default."""
+    on. The ant (learner noise 0.15) turns it on at log std -2.2 from episode 2: 0.69
+    against 0.55 at episode 10 on 6 seeds, where -2.6 sank one seed of six from either
+    start (2 or 4). Off by default."""
     log_std_decay: float = 0.0
     """Lowers the log std by this much in each episode after the first (with the std fixed):
     wide candidates early tell the directions apart, narrower ones later the finer
