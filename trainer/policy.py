@@ -42,8 +42,8 @@ class PolicySettings:
     With gSDE, SB3 draws a fresh exploration matrix at each rollout's start and every
     ``sde_sample_freq`` (the horizon) steps after it, so where 256 is not a multiple of the
     horizon (the reacher's 50) most training trajectories switch matrices part-way, while
-    each candidate keeps one. Whole trajectories (250 on the reacher) did worse there (0.12 against 0.66 at
-    episode 10, 3 seeds; benchmarks/RESULTS.md)."""
+    each candidate keeps one. Whole trajectories (250 on the reacher) did worse there (0.12
+    against 0.66 at episode 10, 3 seeds; benchmarks/RESULTS.md)."""
     batch_size: int = 256
     """PPO minibatch size."""
     n_epochs: int = 10
