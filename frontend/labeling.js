@@ -344,6 +344,11 @@ export class LabelingView {
     const episodeId = this.episodeId;
     try {
       await api.giveVerdict(body);
+      // Count it as stored until the server's fresh count arrives, so that a key pressed in
+      // between meets the same limit (not the count from before this verdict).
+      if (episodeId === this.episodeId && this.labeling) {
+        this.labeling = { ...this.labeling, rejected: this.labeling.rejected + delta };
+      }
     } catch (error) {
       item.verdict = previous;
       this.paint(item);
