@@ -100,6 +100,11 @@ class PolicySettings:
     """Hidden widths of the policy and value networks."""
     bc_epochs_per_episode: int = 100
     """Behaviour-cloning epochs on B_{i-1} at the start of every episode after the first."""
+    bc_epochs_per_round: int = 0
+    """Behaviour-cloning epochs on the training set before each PPO round but an episode's
+    first (0: off), so PPO's drift on the learned cost is pulled back to what the verdicts
+    selected each round, as DAPG augments policy gradients with demonstrations. Not part of
+    Algorithm 1."""
     value_warmup_rounds: int = 0
     """Rounds at the start of an episode in which PPO fits only the value function: the
     reward has just changed (new selected set, new cost), and advantages from the old value
@@ -123,6 +128,10 @@ class PolicySettings:
             raise ValueError(f"policy.verdict_step must not be negative, got {self.verdict_step}")
         if self.verdict_step and not self.use_sde:
             raise ValueError("policy.verdict_step needs policy.use_sde=true")
+        if self.bc_epochs_per_round < 0:
+            raise ValueError(
+                f"policy.bc_epochs_per_round must not be negative, got {self.bc_epochs_per_round}"
+            )
         if self.candidate_log_std_from < 1:
             raise ValueError(
                 f"candidate_log_std_from is an episode (from 1), got {self.candidate_log_std_from}"
@@ -343,9 +352,53 @@ def pretrain_bc(
     model: PPO, demos: PairBatch, *, epochs: int, rng: np.random.Generator, batch_size: int = 256
 ) -> float:
     """Behaviour cloning of the policy mean on ``B_0`` (log std untouched); returns final MSE."""
+    return _clone(
+        model, _mean_optimizer(model), demos, epochs=epochs, rng=rng, batch_size=batch_size
+    )
+
+
+class BehaviourAnchor(BaseCallback):
+    """``policy.bc_epochs_per_round``: behaviour-cloning epochs of the policy mean on the
+    training set before every rollout after the episode's first, so PPO's steps on the
+    learned cost start each round from the mean the selected set points at."""
+
+    def __init__(self, selected: PairBatch, *, epochs: int, rng: np.random.Generator) -> None:
+        super().__init__()
+        self.selected = selected
+        self.epochs = epochs
+        self.rng = rng
+        self.optimizer: torch.optim.Optimizer | None = None
+        self.rollouts = 0
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        self.rollouts += 1
+        frozen = not next(self.model.policy.action_net.parameters()).requires_grad
+        if self.rollouts == 1 or frozen:  # nothing to undo yet, or the value warm-up
+            return
+        if self.optimizer is None:
+            self.optimizer = _mean_optimizer(self.model)
+        _clone(self.model, self.optimizer, self.selected, epochs=self.epochs, rng=self.rng)
+
+
+def _mean_optimizer(model: PPO) -> torch.optim.Optimizer:
+    params = [p for name, p in model.policy.named_parameters() if name != "log_std"]
+    return torch.optim.Adam(params, lr=1e-3)
+
+
+def _clone(
+    model: PPO,
+    optimizer: torch.optim.Optimizer,
+    demos: PairBatch,
+    *,
+    epochs: int,
+    rng: np.random.Generator,
+    batch_size: int = 256,
+) -> float:
+    """``epochs`` of mean-squared-error steps of the policy mean towards ``demos``' actions."""
     policy = model.policy
-    params = [p for name, p in policy.named_parameters() if name != "log_std"]
-    optimizer = torch.optim.Adam(params, lr=1e-3)
     obs, actions = torch.as_tensor(demos.obs), torch.as_tensor(demos.actions)
     loss = torch.tensor(0.0)
     for _ in range(epochs):

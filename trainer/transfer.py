@@ -17,12 +17,20 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from trainer.emulator import max_rejections
 from trainer.irl import CostNet, IRLSettings, PairBatch, make_optimizer
-from trainer.policy import LearnedReward, PolicySettings, fix_std, make_ppo, pretrain_bc
+from trainer.policy import (
+    BehaviourAnchor,
+    LearnedReward,
+    PolicySettings,
+    fix_std,
+    make_ppo,
+    pretrain_bc,
+)
 from trainer.rollout import mirrored_pairs, rollout, sb3_actor
 from trainer.tasks import Task
 from trainer.types import Trajectory, Verdict
@@ -151,6 +159,7 @@ def train_policy(
     irl: IRLSettings,
     rng: np.random.Generator,
     bc_epochs: int = 0,
+    bc_epochs_per_round: int = 0,
     value_warmup_rounds: int = 0,
     rejected: list[Trajectory] | None = None,
     basic_cost: CostNet | None = None,
@@ -158,7 +167,8 @@ def train_policy(
 ) -> TrainStats:
     """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``.
 
-    With ``bc_epochs``, the policy mean is first fitted to ``B_{i-1}`` by behaviour cloning.
+    With ``bc_epochs``, the policy mean is first fitted to ``B_{i-1}`` by behaviour cloning;
+    with ``bc_epochs_per_round``, again before every round but the first.
     ``rejected`` trajectories, if any, join the policy samples as D's negatives.
     ``basic_cost`` is episode 1's frozen cost net (see ``IRLSettings.basic_cost_weight``).
     """
@@ -176,7 +186,11 @@ def train_policy(
         rejected=pairs(rejected) if rejected else None,
         basic_cost=basic_cost,
     )
-    callbacks = [callback] if progress is None else [callback, progress]
+    callbacks: list[BaseCallback] = [callback]
+    if bc_epochs_per_round:
+        callbacks.append(BehaviourAnchor(selected_pairs, epochs=bc_epochs_per_round, rng=rng))
+    if progress is not None:
+        callbacks.append(progress)
     learner.model.learn(total_timesteps=steps, callback=callbacks, reset_num_timesteps=False)
     last = callback.rounds[-max(1, len(callback.rounds) // 4) :]  # the last quarter of rounds
     return TrainStats(

@@ -222,6 +222,7 @@ class TransferWorker:
             irl=self.config.irl,
             rng=rng,
             bc_epochs=0 if index == 1 else policy.bc_epochs_per_episode,
+            bc_epochs_per_round=0 if index == 1 else policy.bc_epochs_per_round,
             value_warmup_rounds=policy.value_warmup_rounds,
             rejected=self.sets.rejected(index) if self.config.irl.rejected_negatives else None,
             basic_cost=self._basic_cost(index, learner),

@@ -3,6 +3,8 @@ unless it is set to decay per episode."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -65,6 +67,57 @@ def test_actor_trains_and_noise_stays_fixed_without_warmup():
         torch.equal(a, b) for a, b in zip(actor, _params(policy.action_net), strict=True)
     )
     assert torch.equal(log_std, policy.log_std.detach())
+
+
+def _pushing(demos: list, value: float) -> list:
+    """The demos with every action replaced by ``value``: a selected set whose mean is known."""
+    return [dataclasses.replace(t, actions=np.full_like(t.actions, value)) for t in demos[:4]]
+
+
+def _mean_gap(learner: Learner, selected: list, value: float) -> float:
+    obs = torch.as_tensor(np.concatenate([t.obs[:-1] for t in selected]), dtype=torch.float32)
+    with torch.no_grad():
+        mean = learner.model.policy.get_distribution(obs).distribution.mean
+    return float((mean - value).abs().mean())
+
+
+def test_behaviour_anchor_pulls_the_mean_to_the_training_set_each_round():
+    gaps = []
+    for epochs in (0, 30):
+        learner, demos = _learner()
+        selected = _pushing(demos, 0.9)
+        stats = train_policy(
+            learner,
+            selected,
+            steps=1024,
+            irl=IRLSettings(updates_first_round=5),
+            rng=np.random.default_rng(1),
+            bc_epochs_per_round=epochs,
+        )
+        assert stats.rounds == 4
+        gaps.append(_mean_gap(learner, selected, 0.9))
+    assert gaps[1] < 0.5 * gaps[0]
+
+
+def test_behaviour_anchor_leaves_a_frozen_actor_alone():
+    learner, demos = _learner()
+    actor = _params(learner.model.policy.action_net)
+    train_policy(
+        learner,
+        _pushing(demos, 0.9),
+        steps=512,
+        irl=IRLSettings(updates_first_round=5),
+        rng=np.random.default_rng(1),
+        bc_epochs_per_round=5,
+        value_warmup_rounds=10,
+    )
+    after = _params(learner.model.policy.action_net)
+    assert all(torch.equal(a, b) for a, b in zip(actor, after, strict=True))
+
+
+def test_behaviour_anchor_epochs_must_not_be_negative():
+    with pytest.raises(ValueError, match="bc_epochs_per_round"):
+        PolicySettings(bc_epochs_per_round=-1)
 
 
 def test_log_std_decays_per_episode_and_training_keeps_it(factory, data_dir):
