@@ -110,6 +110,7 @@ async function refresh() {
   page.runs = await api.runs();
   page.runId = chooseRun();
   const run = page.runs.find((r) => r.id === page.runId);
+  const asOf = page.view.saves; // a verdict stored while the listing travels makes it stale
   const episodes = run ? await api.episodes(run.id) : [];
   if (run) page.progress.set(run.id, episodes.at(-1));
   renderRuns();
@@ -120,15 +121,15 @@ async function refresh() {
   const awaiting = open?.state === "awaiting_verdicts" && !open.labeling.closed;
   // Rendering is the short last step before a batch; a batch done here is selected soon.
   const rendering = open?.state === "rendering";
-  if (awaiting) await showBatch(run, open);
+  if (awaiting) await showBatch(run, open, asOf);
   else page.view.showState(run, open, { pollS: (rendering ? SOON_POLL_MS : POLL_MS) / 1000 });
   page.soon = rendering || (awaiting && page.view.waiting);
 }
 
 // A new batch is shown once its clips are in memory (or failed to come), with the progress
 // on screen meanwhile; the batch on screen is only updated.
-async function showBatch(run, open) {
-  if (open.id === page.view.episodeId) return page.view.show(open, []);
+async function showBatch(run, open, asOf) {
+  if (open.id === page.view.episodeId) return page.view.show(open, [], asOf);
   const candidates = (await api.candidates(open.id)).filter((c) => c.source === "generated");
   if (PRELOAD) {
     const warm = page.preloader.warm(open.id, candidates, (done, total) =>

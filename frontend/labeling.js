@@ -27,6 +27,8 @@ export class LabelingView {
     this.undoStack = [];
     this.labeling = null;
     this.inFlight = 0; // change of my rejections not yet answered by the server
+    // Verdicts stored so far: a count the server sent from before the latest of them is stale.
+    this.saves = 0;
     this.submitted = false; // Enter pressed with every candidate judged by me
     this.closeArmed = false; // an admin's first Enter on a batch others still judge
     document.addEventListener("keydown", (event) => this.onKey(event));
@@ -57,10 +59,11 @@ export class LabelingView {
     this.stateLine.textContent = text + (detail ? ` ${detail}` : "") + wait;
   }
 
-  // The batch of an episode that awaits verdicts (``candidates``: its listing, generated ones).
-  async show(episode, candidates) {
+  // The batch of an episode that awaits verdicts (``candidates``: its listing, generated ones;
+  // ``asOf``: ``this.saves`` when ``episode`` was asked for).
+  async show(episode, candidates, asOf = this.saves) {
     if (episode.id === this.episodeId) {
-      this.updateCounter(episode.labeling);
+      this.updateCounter(episode.labeling, asOf);
       return;
     }
     this.episodeId = episode.id;
@@ -235,8 +238,10 @@ export class LabelingView {
     return this.labeling.max_rejections - this.labeling.rejected - this.inFlight;
   }
 
-  updateCounter(labeling) {
-    if (labeling) this.labeling = labeling;
+  // ``labeling``: the server's count, asked for when ``asOf`` verdicts had been stored; one
+  // that a later stored verdict overtook is dropped (the count asked for after it follows).
+  updateCounter(labeling, asOf = this.saves) {
+    if (labeling && asOf === this.saves) this.labeling = labeling;
     const l = this.labeling;
     if (!l) return;
     const left = Math.max(this.remaining(), 0);
@@ -348,6 +353,7 @@ export class LabelingView {
       // between meets the same limit (not the count from before this verdict).
       if (episodeId === this.episodeId && this.labeling) {
         this.labeling = { ...this.labeling, rejected: this.labeling.rejected + delta };
+        this.saves += 1;
       }
     } catch (error) {
       item.verdict = previous;
@@ -358,8 +364,9 @@ export class LabelingView {
     }
     if (episodeId === this.episodeId) {
       // The server's count (majorities, other labelers) corrects the page's own estimate.
+      const asOf = this.saves;
       api.episode(episodeId).then(
-        (fresh) => episodeId === this.episodeId && this.updateCounter(fresh.labeling),
+        (fresh) => episodeId === this.episodeId && this.updateCounter(fresh.labeling, asOf),
         () => {}, // the next poll tries again
       );
     }

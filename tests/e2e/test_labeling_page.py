@@ -125,6 +125,104 @@ def test_a_batch_judged_with_the_keyboard_only(live, page, factory, shots):
     page.locator(".dashboard").screenshot(path=str(shots / "dashboard.png"))
 
 
+class HeldCounts:
+    """Holds the page's requests for the batch's rejection count (the run's episode listing
+    that the page polls, and the episode that it asks for after each stored verdict), each
+    answered as the server saw it when it was asked, so a test decides when they arrive."""
+
+    def __init__(self, page, server_url: str, episode_id: int) -> None:
+        self.page = page
+        self.held: list[tuple[object, object]] = []  # (route, response as it was when asked)
+        self.holding = False
+        for pattern in (
+            f"{server_url}/api/runs/*/episodes",
+            f"{server_url}/api/episodes/{episode_id}",
+        ):
+            page.route(pattern, self._on_request)
+
+    def _on_request(self, route) -> None:
+        if not self.holding:
+            route.continue_()
+            return
+        self.held.append((route, route.fetch()))
+
+    def polls(self) -> list[int]:
+        return [
+            i for i, (route, _) in enumerate(self.held) if route.request.url.endswith("/episodes")
+        ]
+
+    def wait_for(self, condition, what: str, timeout_s: float = 15.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            self.page.wait_for_timeout(50)
+
+    def release(self, index: int) -> None:
+        route, response = self.held[index]
+        route.fulfill(response=response)
+
+
+def _reject_four_then_a_fifth(page, held: HeldCounts | None = None) -> None:
+    expect = sync_api.expect
+    for n in range(4):
+        page.keyboard.press("r")
+        expect(page.locator("#grid .card.rejected")).to_have_count(n + 1)
+        if held is not None:  # each stored verdict asks for the count: held too
+            held.wait_for(lambda n=n: len(held.held) >= n + 2, f"the count asked after #{n + 1}")
+    expect(page.locator("#counter")).to_contain_text("0 more may be rejected")
+
+
+def _rejections_stored(server, token: str, episode_id: int) -> list[str]:
+    import httpx
+
+    api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
+    candidates = api.get(f"/api/episodes/{episode_id}/candidates").json()
+    return [c["my_verdict"] for c in sorted(candidates, key=lambda c: c["index"])]
+
+
+def test_a_rejection_meets_the_limit_before_the_servers_count_arrives(live, page):
+    """Every count the page asks for is held: the page's own tally of its stored rejections
+    refuses the fifth (at most 4 of 8) on the page, not by the server's 409."""
+    server, token, batch = live
+    expect = sync_api.expect
+    held = HeldCounts(page, server.url, batch.episode_id)
+    page.goto(f"{server.url}/?token={token}")
+    expect(page.locator("#counter")).to_contain_text("4 more may be rejected")
+    held.holding = True
+    held.wait_for(lambda: len(held.polls()) == 1, "the next poll")
+    _reject_four_then_a_fifth(page, held)
+    page.keyboard.press("r")
+    expect(page.locator("#message")).to_contain_text("No rejection left")
+    expect(page.locator("#grid .card.rejected")).to_have_count(4)
+    assert _rejections_stored(server, token, batch.episode_id) == [*["reject"] * 4, *[None] * 4]
+
+
+def test_a_count_sent_before_a_verdict_was_stored_does_not_undo_it(live, page):
+    """A poll asked for before four rejections, answered after them (0 rejected so far), is
+    stale: the page keeps its count of 4, refuses a fifth itself, and a later fresh count
+    still reaches the page."""
+    server, token, batch = live
+    expect = sync_api.expect
+    held = HeldCounts(page, server.url, batch.episode_id)
+    page.goto(f"{server.url}/?token={token}")
+    expect(page.locator("#counter")).to_contain_text("4 more may be rejected")
+    held.holding = True
+    held.wait_for(lambda: len(held.polls()) == 1, "a poll asked before any verdict")
+    _reject_four_then_a_fifth(page, held)
+    for index in range(1, len(held.held)):  # the fresh counts after each verdict, in order
+        held.release(index)
+    expect(page.locator("#counter")).to_contain_text("0 more may be rejected")
+    held.release(0)  # the stale poll, answered last
+    held.wait_for(lambda: len(held.polls()) == 2, "the poll after the stale one")  # it was read
+    expect(page.locator("#counter")).to_contain_text("0 more may be rejected")
+    page.keyboard.press("r")
+    expect(page.locator("#message")).to_contain_text("No rejection left")
+    assert _rejections_stored(server, token, batch.episode_id) == [*["reject"] * 4, *[None] * 4]
+    held.holding = False
+    held.release(len(held.held) - 1)  # a poll asked after the verdicts: the page takes it
+    expect(page.locator("#counter")).to_contain_text("4 of 8 judged")
+
+
 def test_a_labeler_signs_in_with_the_form_and_gets_no_admin_controls(live, page, factory):
     from server.auth import new_token, token_hash
     from trainer.store import create_labeler, grant_run
