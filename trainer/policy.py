@@ -104,7 +104,9 @@ class PolicySettings:
     """Behaviour-cloning epochs on the training set before each PPO round but an episode's
     first (0: off), so PPO's drift on the learned cost is pulled back to what the verdicts
     selected each round, as DAPG augments policy gradients with demonstrations. Not part of
-    Algorithm 1."""
+    Algorithm 1. Measured on the reacher (1 epoch, 3 seeds, benchmarks/RESULTS.md): -1.64
+    against 0.66 at episode 10; cloning a few dozen noisy trajectories copies their pushes
+    into the mean, and the effort grows each episode (the verdicts never see it), hence off."""
     value_warmup_rounds: int = 0
     """Rounds at the start of an episode in which PPO fits only the value function: the
     reward has just changed (new selected set, new cost), and advantages from the old value
