@@ -93,6 +93,12 @@ class TransferConfig:
             raise ValueError("episode steps must be at least 1")
         if not 0.0 <= self.beta <= 1.0:
             raise ValueError("beta must be in [0, 1]")
+        k, noiseless = self.budget_settings.candidates, self.policy.noiseless_candidates
+        if noiseless >= k:
+            raise ValueError(
+                f"policy.noiseless_candidates ({noiseless}) must be fewer than the {k} "
+                "candidates per episode"
+            )
 
     @property
     def budget_settings(self) -> Budget:

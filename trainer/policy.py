@@ -67,6 +67,13 @@ class PolicySettings:
     the pair says which way of the policy's noise the person prefers (antithetic sampling,
     as in evolution strategies). Measured on the reacher (benchmarks/RESULTS.md, 3 seeds):
     no better (0.14 +- 0.28 at episode 10 against 0.34 +- 0.13), hence off."""
+    noiseless_candidates: int = 0
+    """How many of the K candidates are rollouts of the deterministic policy (the mean, no
+    noise), at random places in the batch (0: none, as Algorithm 1 has it). They are what
+    the transfer score measures; rejected, they are D's negatives too (with
+    ``irl.rejected_negatives``), so a noiseless policy that drifts from what the verdicts
+    select is charged for it directly. Winnow's addition; not with ``mirrored_candidates``
+    or ``verdict_step``."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -137,6 +144,15 @@ class PolicySettings:
         if self.candidate_log_std_from < 1:
             raise ValueError(
                 f"candidate_log_std_from is an episode (from 1), got {self.candidate_log_std_from}"
+            )
+        if self.noiseless_candidates < 0:
+            raise ValueError(
+                f"policy.noiseless_candidates must not be negative, got {self.noiseless_candidates}"
+            )
+        if self.noiseless_candidates and (self.mirrored_candidates or self.verdict_step):
+            raise ValueError(
+                "policy.noiseless_candidates works without policy.mirrored_candidates and "
+                "policy.verdict_step"
             )
         if self.mirrored_candidates and not self.use_sde:
             raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")

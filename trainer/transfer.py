@@ -213,10 +213,14 @@ def sample_candidates(
     *,
     mirrored: bool = False,
     log_std: float | None = None,
+    noiseless: int = 0,
 ) -> list[Trajectory]:
     """``B~_i``: K samples of the stochastic policy, with the learned cost per step (in
     mirrored pairs when ``mirrored``: see ``PolicySettings.mirrored_candidates``), with the
-    policy's log std set to ``log_std`` while they are drawn, if given."""
+    policy's log std set to ``log_std`` while they are drawn, if given; ``noiseless`` of
+    them, at random places, are rollouts of the deterministic policy instead."""
+    if not 0 <= noiseless < k or (noiseless and mirrored):
+        raise ValueError(f"noiseless candidates: {noiseless} of {k}, mirrored {mirrored}")
     policy = learner.model.policy
     seeds = None
     if mirrored:  # each pair shares its reset, as the actor shares its noise up to sign
@@ -227,7 +231,11 @@ def sample_candidates(
         if log_std is not None:
             with torch.no_grad():
                 policy.log_std.fill_(log_std)
-        actor = sb3_actor(policy, deterministic=False, batch=k, mirrored=mirrored)
+        actor = sb3_actor(policy, deterministic=False, batch=k - noiseless, mirrored=mirrored)
+        if noiseless:  # rollout calls each action function on its own rows, in order
+            mean = sb3_actor(policy, deterministic=True)
+            places = set(rng.choice(k, size=noiseless, replace=False).tolist())
+            actor = [mean if i in places else actor for i in range(k)]
         trajs = rollout(task, actor, k, rng, seeds=seeds)
     finally:
         with torch.no_grad():

@@ -278,6 +278,7 @@ class TransferWorker:
             rng,
             mirrored=self.config.policy.mirrored_candidates,
             log_std=candidate_log_std(self.config.policy, index),
+            noiseless=self.config.policy.noiseless_candidates,
         )
         exploration = exploration_matrices(learner.model)  # before anything redraws them
         episode_dir = self.artifacts / "episodes" / str(index)

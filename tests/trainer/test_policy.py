@@ -368,6 +368,40 @@ def test_worker_draws_candidates_at_the_set_noise_from_its_episode(factory, data
     assert seen == [None] + [-4.5] * (config.budget_settings.max_episodes - 1)
 
 
+def test_noiseless_candidates_are_the_deterministic_policy_at_random_places():
+    from trainer.transfer import sample_candidates
+
+    learner, _ = _learner()
+    policy = learner.model.policy
+    batch = sample_candidates(TASK, learner, 6, np.random.default_rng(3), noiseless=2)
+    low, high = TASK.make_env().action_space.low, TASK.make_env().action_space.high
+
+    def is_mean(t) -> bool:
+        with torch.no_grad():
+            mean = policy._predict(torch.as_tensor(t.obs[:-1]), deterministic=True).numpy()
+        return bool(np.allclose(np.clip(mean, low, high), t.actions, atol=1e-5))
+
+    places = [i for i, t in enumerate(batch) if is_mean(t)]
+    assert len(places) == 2
+    again = sample_candidates(TASK, learner, 6, np.random.default_rng(4), noiseless=2)
+    assert len([t for t in again if is_mean(t)]) == 2
+    with pytest.raises(ValueError, match="noiseless"):
+        sample_candidates(TASK, learner, 6, np.random.default_rng(3), noiseless=6)
+
+
+def test_noiseless_candidates_must_be_fewer_than_k_and_not_mirrored():
+    from trainer.config import TransferConfig
+
+    with pytest.raises(ValueError, match="fewer than the 8 candidates"):
+        TransferConfig(
+            task=TASK.name, budget="smoke", policy=PolicySettings(noiseless_candidates=8)
+        )
+    with pytest.raises(ValueError, match="noiseless_candidates must not be negative"):
+        PolicySettings(noiseless_candidates=-1)
+    with pytest.raises(ValueError, match=r"without policy\.mirrored_candidates"):
+        PolicySettings(noiseless_candidates=1, mirrored_candidates=True)
+
+
 def test_candidate_noise_can_start_at_a_later_episode():
     from trainer.policy import PolicySettings, candidate_log_std
 
