@@ -73,7 +73,10 @@ class PolicySettings:
     the transfer score measures; rejected, they are D's negatives too (with
     ``irl.rejected_negatives``), so a noiseless policy that drifts from what the verdicts
     select is charged for it directly. Winnow's addition; not with ``mirrored_candidates``
-    or ``verdict_step``."""
+    or ``verdict_step``. Measured on the reacher (benchmarks/RESULTS.md): the verdicts
+    accept every noiseless candidate from episode 3 on, even a drifted one, as the mean
+    beats its noisy neighbours, so none becomes a negative; 10 of 100 ends at 0.62 against
+    0.64 without (6 seeds), hence off."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
