@@ -74,9 +74,9 @@ class PolicySettings:
     ``irl.rejected_negatives``), so a noiseless policy that drifts from what the verdicts
     select is charged for it directly. Winnow's addition; not with ``mirrored_candidates``
     or ``verdict_step``. Measured on the reacher (benchmarks/RESULTS.md): the verdicts
-    accept every noiseless candidate from episode 3 on, even a drifted one, as the mean
-    beats its noisy neighbours, so none becomes a negative; 10 of 100 ends at 0.62 against
-    0.64 without (6 seeds), hence off."""
+    accept every noiseless candidate in each episode read from 3 on, even a drifted one, as
+    the mean beats its noisy neighbours, so none becomes a negative; 10 of 100 ends at 0.62
+    against 0.64 without (6 seeds), hence off."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -115,8 +115,9 @@ class PolicySettings:
     first (0: off), so PPO's drift on the learned cost is pulled back to what the verdicts
     selected each round, as DAPG augments policy gradients with demonstrations. Not part of
     Algorithm 1. Measured on the reacher (1 epoch, 3 seeds, benchmarks/RESULTS.md): -1.64
-    against 0.66 at episode 10; cloning a few dozen noisy trajectories copies their pushes
-    into the mean, and the effort grows each episode (the verdicts never see it), hence off."""
+    against 0.66 at episode 10, with the effort growing each episode (the verdicts never
+    see it; presumably cloning a few dozen noisy trajectories copies their pushes into the
+    mean), hence off."""
     value_warmup_rounds: int = 0
     """Rounds at the start of an episode in which PPO fits only the value function: the
     reward has just changed (new selected set, new cost), and advantages from the old value

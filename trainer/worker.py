@@ -74,7 +74,8 @@ from trainer.types import (
 log = logging.getLogger(__name__)
 
 EXPLORATION_FILE = "exploration.npy"
-"""An episode's gSDE exploration matrices, one per candidate in candidate order."""
+"""An episode's gSDE exploration matrices, one per candidate in candidate order (not saved
+with ``policy.noiseless_candidates``, whose rows would not line up with the candidates)."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(phase, done, total)``: ``phase`` like ``"episode 3: training"``."""
@@ -283,7 +284,7 @@ class TransferWorker:
         exploration = exploration_matrices(learner.model)  # before anything redraws them
         episode_dir = self.artifacts / "episodes" / str(index)
         creates = self._save_candidates(episode_dir, candidates)
-        if exploration is not None:
+        if exploration is not None and not self.config.policy.noiseless_candidates:
             np.save(episode_dir / EXPLORATION_FILE, exploration)
         checkpoint = self.artifacts / "checkpoints" / str(index)
         learner.save(checkpoint)

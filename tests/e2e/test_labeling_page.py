@@ -199,8 +199,8 @@ def test_a_rejection_meets_the_limit_before_the_servers_count_arrives(live, page
 
 def test_a_count_sent_before_a_verdict_was_stored_does_not_undo_it(live, page):
     """A poll asked for before four rejections, answered after them (0 rejected so far), is
-    stale: the page keeps its count of 4, refuses a fifth itself, and a later fresh count
-    still reaches the page."""
+    stale: the page keeps its count of 4 and refuses a fifth itself; a later poll's count,
+    with a verdict given through the API meanwhile, still reaches the page."""
     server, token, batch = live
     expect = sync_api.expect
     held = HeldCounts(page, server.url, batch.episode_id)
@@ -218,9 +218,18 @@ def test_a_count_sent_before_a_verdict_was_stored_does_not_undo_it(live, page):
     page.keyboard.press("r")
     expect(page.locator("#message")).to_contain_text("No rejection left")
     assert _rejections_stored(server, token, batch.episode_id) == [*["reject"] * 4, *[None] * 4]
+    # Counts no longer held: a verdict given elsewhere (the API, as a batch tool would) is
+    # not one of the page's saves, so the next poll's count reaches the page.
     held.holding = False
-    held.release(len(held.held) - 1)  # a poll asked after the verdicts: the page takes it
-    expect(page.locator("#counter")).to_contain_text("4 of 8 judged")
+    held.release(len(held.held) - 1)
+    import httpx
+
+    api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
+    given = api.post(
+        "/api/verdicts", json={"candidate_id": batch.candidate_ids[7], "verdict": "accept"}
+    )
+    assert given.status_code == 201, given.text
+    expect(page.locator("#counter")).to_contain_text("5 of 8 judged")
 
 
 def test_a_labeler_signs_in_with_the_form_and_gets_no_admin_controls(live, page, factory):
