@@ -56,7 +56,10 @@ def main() -> None:
     for k in args.episodes:
         path = worker.artifacts / "episodes" / str(k) / EXPLORATION_FILE
         if not path.exists():
-            parser.error(f"{args.run}: episode {k} has no {EXPLORATION_FILE} (gSDE runs only)")
+            parser.error(
+                f"{args.run}: episode {k} has no {EXPLORATION_FILE} "
+                "(gSDE runs without noiseless candidates only)"
+            )
         matrices = np.load(path)
         verdicts = worker.sets.verdicts_of(k)
         accepted = np.array([v is Verdict.ACCEPT for v in verdicts])
