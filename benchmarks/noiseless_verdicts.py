@@ -23,18 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.stored_run import learner_after, open_run  # noqa: E402
+from trainer.rollout import follows_mean  # noqa: E402
 from trainer.store import effective_verdicts, get_episode, list_candidates, majority  # noqa: E402
-from trainer.types import Trajectory, Verdict  # noqa: E402
-
-
-def is_noiseless(policy, trajectory: Trajectory, low: np.ndarray, high: np.ndarray) -> bool:
-    """Whether every action of ``trajectory`` is the policy's clipped deterministic action."""
-    import torch
-
-    with torch.no_grad():
-        obs = torch.as_tensor(trajectory.obs[:-1], dtype=torch.float32)
-        mean = policy._predict(obs, deterministic=True).cpu().numpy()
-    return bool(np.allclose(np.clip(mean, low, high), trajectory.actions, atol=1e-5))
+from trainer.types import CandidateSource, Trajectory, Verdict  # noqa: E402
 
 
 def group_row(trajs: list[Trajectory], verdicts: list[Verdict | None], noiseless: list[bool]):
@@ -58,7 +49,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, nargs="+", default=list(range(1, 11)))
     args = parser.parse_args()
     worker = open_run(parser, args.run)
-    space = worker.task.make_env().action_space
+    env = worker.task.make_env()
+    space = env.action_space
+    env.close()
     print(f"run {args.run}: the noiseless candidates' verdicts and C_h, per episode")
     print(
         "| episode | noiseless: accepted / of | noisy: accepted / of | C_h noiseless | C_h noisy |"
@@ -71,10 +64,10 @@ def main() -> None:
                 break
             records = list_candidates(session, episode.id)
             given = effective_verdicts(session, episode.id)
-        records = [c for c in records if c.source == "generated"]
+        records = [c for c in records if c.source is CandidateSource.GENERATED]
         policy = learner_after(parser, worker, k).model.policy
         trajs = [Trajectory.load(str(worker.artifacts / c.traj_path)) for c in records]
-        flags = [is_noiseless(policy, t, space.low, space.high) for t in trajs]
+        flags = [follows_mean(policy, t, space.low, space.high) for t in trajs]
         row = group_row(trajs, [majority(given.get(c.id, {})) for c in records], flags)
         (n_q, a_q, h_q), (n_n, a_n, h_n) = row["noiseless"], row["noisy"]
         print(f"| {k} | {a_q} / {n_q} | {a_n} / {n_n} | {h_q:.2f} | {h_n:.2f} |")

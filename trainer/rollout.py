@@ -82,6 +82,17 @@ def trajectory_from_arrays(
     )
 
 
+def follows_mean(policy, trajectory: Trajectory, low: np.ndarray, high: np.ndarray) -> bool:
+    """Whether every action of ``trajectory`` is the SB3 ``policy``'s deterministic action,
+    clipped to the box ``[low, high]``: a noiseless rollout of it."""
+    import torch
+
+    with torch.no_grad():
+        obs = torch.as_tensor(trajectory.obs[:-1], dtype=torch.float32)
+        mean = policy._predict(obs, deterministic=True).cpu().numpy()
+    return bool(np.allclose(np.clip(mean, low, high), trajectory.actions, atol=1e-5))
+
+
 def _group_by_function(acts: list[ActFn]) -> list[tuple[ActFn, np.ndarray]]:
     groups: dict[int, tuple[ActFn, list[int]]] = {}
     for i, fn in enumerate(acts):

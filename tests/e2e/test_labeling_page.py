@@ -47,7 +47,6 @@ def page(tmp_path):
 
 
 def test_a_batch_judged_with_the_keyboard_only(live, page, factory, shots):
-    import httpx
 
     server, token, batch = live
     expect = sync_api.expect
@@ -89,7 +88,7 @@ def test_a_batch_judged_with_the_keyboard_only(live, page, factory, shots):
     expect(cards.nth(0)).to_be_visible()
     page.screenshot(path=str(shots / "labeling-tablet.png"))
 
-    api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
+    api = _api(server, token)
     me = api.get("/api/me").json()["id"]
     candidates = api.get(f"/api/episodes/{batch.episode_id}/candidates").json()
     verdicts = [c["my_verdict"] for c in sorted(candidates, key=lambda c: c["index"])]
@@ -162,6 +161,24 @@ class HeldCounts:
         route.fulfill(response=response)
 
 
+def _api(server, token: str):
+    import httpx
+
+    return httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
+
+
+def _held_from_the_next_poll(live, page) -> HeldCounts:
+    """The page signed in on the batch, with its count requests held from the next poll on
+    (that poll is asked before any verdict)."""
+    server, token, batch = live
+    held = HeldCounts(page, server.url, batch.episode_id)
+    page.goto(f"{server.url}/?token={token}")
+    sync_api.expect(page.locator("#counter")).to_contain_text("4 more may be rejected")
+    held.holding = True
+    held.wait_for(lambda: len(held.polls()) == 1, "a poll asked before any verdict")
+    return held
+
+
 def _reject_four_then_a_fifth(page, held: HeldCounts | None = None) -> None:
     expect = sync_api.expect
     for n in range(4):
@@ -173,23 +190,16 @@ def _reject_four_then_a_fifth(page, held: HeldCounts | None = None) -> None:
 
 
 def _rejections_stored(server, token: str, episode_id: int) -> list[str]:
-    import httpx
-
-    api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
-    candidates = api.get(f"/api/episodes/{episode_id}/candidates").json()
+    candidates = _api(server, token).get(f"/api/episodes/{episode_id}/candidates").json()
     return [c["my_verdict"] for c in sorted(candidates, key=lambda c: c["index"])]
 
 
 def test_a_rejection_meets_the_limit_before_the_servers_count_arrives(live, page):
     """Every count the page asks for is held: the page's own tally of its stored rejections
-    refuses the fifth (at most 4 of 8) on the page, not by the server's 409."""
+    refuses the fifth (at most 4 of 8) on the page, not by the server's 422."""
     server, token, batch = live
     expect = sync_api.expect
-    held = HeldCounts(page, server.url, batch.episode_id)
-    page.goto(f"{server.url}/?token={token}")
-    expect(page.locator("#counter")).to_contain_text("4 more may be rejected")
-    held.holding = True
-    held.wait_for(lambda: len(held.polls()) == 1, "the next poll")
+    held = _held_from_the_next_poll(live, page)
     _reject_four_then_a_fifth(page, held)
     page.keyboard.press("r")
     expect(page.locator("#message")).to_contain_text("No rejection left")
@@ -203,11 +213,7 @@ def test_a_count_sent_before_a_verdict_was_stored_does_not_undo_it(live, page):
     with a verdict given through the API meanwhile, still reaches the page."""
     server, token, batch = live
     expect = sync_api.expect
-    held = HeldCounts(page, server.url, batch.episode_id)
-    page.goto(f"{server.url}/?token={token}")
-    expect(page.locator("#counter")).to_contain_text("4 more may be rejected")
-    held.holding = True
-    held.wait_for(lambda: len(held.polls()) == 1, "a poll asked before any verdict")
+    held = _held_from_the_next_poll(live, page)
     _reject_four_then_a_fifth(page, held)
     for index in range(1, len(held.held)):  # the fresh counts after each verdict, in order
         held.release(index)
@@ -222,10 +228,7 @@ def test_a_count_sent_before_a_verdict_was_stored_does_not_undo_it(live, page):
     # not one of the page's saves, so the next poll's count reaches the page.
     held.holding = False
     held.release(len(held.held) - 1)
-    import httpx
-
-    api = httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"})
-    given = api.post(
+    given = _api(server, token).post(
         "/api/verdicts", json={"candidate_id": batch.candidate_ids[7], "verdict": "accept"}
     )
     assert given.status_code == 201, given.text

@@ -369,17 +369,15 @@ def test_worker_draws_candidates_at_the_set_noise_from_its_episode(factory, data
 
 
 def test_noiseless_candidates_are_the_deterministic_policy_at_random_places():
+    from trainer.rollout import follows_mean
     from trainer.transfer import sample_candidates
 
     learner, _ = _learner()
-    policy = learner.model.policy
     batch = sample_candidates(TASK, learner, 6, np.random.default_rng(3), noiseless=2)
-    low, high = TASK.make_env().action_space.low, TASK.make_env().action_space.high
+    space = TASK.make_env().action_space
 
     def is_mean(t) -> bool:
-        with torch.no_grad():
-            mean = policy._predict(torch.as_tensor(t.obs[:-1]), deterministic=True).numpy()
-        return bool(np.allclose(np.clip(mean, low, high), t.actions, atol=1e-5))
+        return follows_mean(learner.model.policy, t, space.low, space.high)
 
     places = [i for i, t in enumerate(batch) if is_mean(t)]
     assert len(places) == 2
