@@ -57,6 +57,23 @@ class EpisodeSets:
             rejected += [Trajectory.load(str(self.artifacts / c.traj_path)) for c in left]
         return rejected
 
+    def judged(self, index: int) -> list[tuple[list[Trajectory], list[bool]]]:
+        """The judged candidates of each episode the selected set pools for ``index``, with
+        whether the verdicts accepted each (as ``verdicts_of``; skipped ones left out):
+        the pairs of ``irl.ranking_weight``. None for episode 1, which imitates ``B_0``."""
+        batches = []
+        for j in recent(index, self.irl.selected_episodes) if index > 1 else ():
+            with self.factory.begin() as session:
+                paths = [
+                    c.traj_path
+                    for c in list_candidates(session, get_episode(session, self.run_id, j).id)
+                ]
+            verdicts = self.verdicts_of(j)
+            kept = [(p, v) for p, v in zip(paths, verdicts, strict=True) if v is not None]
+            trajectories = [Trajectory.load(str(self.artifacts / p)) for p, _ in kept]
+            batches.append((trajectories, [v is Verdict.ACCEPT for _, v in kept]))
+        return batches
+
     def verdicts_of(self, index: int) -> list[Verdict | None]:
         """Episode ``index``'s verdicts as its selection took them, in candidate order:
         ACCEPT for the members it accepted, REJECT for those it put back and, as ``rejected``

@@ -12,7 +12,7 @@ pairs sampled from ``pi`` are labelled 0. The policy's reward is the logit itsel
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +83,16 @@ class IRLSettings:
     rejected_episodes: int = 0
     """With ``rejected_negatives``, the episodes whose rejected candidates D keeps: 0 is the
     episodes the selected set pools (``selected_episodes``), ``n`` the last ``n``."""
+    ranking_weight: float = 0.0
+    """Weight of a trajectory-level ranking term in D's loss (0: none). Not part of the
+    paper's Algorithm 1. For pairs of one batch's candidates, one accepted (``a``) and one
+    rejected (``r``), ``-log sigmoid(C_theta(r) - C_theta(a))`` with ``C_theta(tau) = sum_t
+    c_theta(s_t, a_t)`` (Bradley-Terry, as in T-REX): the learned cost ranks whole
+    trajectories as the verdicts did. D's BCE alone learns how like the selected set a pair
+    is, so PPO on it climbs no further than the accepted half; a cost that ranks can point
+    past it. The pairs come from the episodes the selected set pools."""
+    ranking_pairs: int = 16
+    """(accepted, rejected) pairs per discriminator update for ``ranking_weight``."""
     input_clip: float = 0.0
     """Clip the cost net's standardized inputs to +- this (0: no clip). Inputs are scaled by
     ``B_0``'s std; where the demos hardly vary (Humanoid's contact forces on limbs that rarely
@@ -106,6 +116,10 @@ class IRLSettings:
             raise ValueError(f"action_bound_cost must be >= 0, got {self.action_bound_cost}")
         if self.rejected_episodes < 0:
             raise ValueError(f"rejected_episodes must be >= 0, got {self.rejected_episodes}")
+        if self.ranking_weight < 0:
+            raise ValueError(f"ranking_weight must be >= 0, got {self.ranking_weight}")
+        if self.ranking_pairs < 1:
+            raise ValueError(f"ranking_pairs must be >= 1, got {self.ranking_pairs}")
 
 
 class CostNet(nn.Module):
@@ -213,6 +227,47 @@ class PairBatch:
 
 
 @dataclass(frozen=True)
+class JudgedBatch:
+    """One episode's judged candidates, whole: ``obs (n, T, obs_dim)`` (the states the
+    actions were taken in), ``actions (n, T, act_dim)`` and ``accepted (n,)``, bool."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    accepted: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not (
+            self.obs.shape[:2] == self.actions.shape[:2] and len(self.accepted) == len(self.obs)
+        ):
+            raise ValueError("obs, actions and accepted must agree in candidates and steps")
+
+    @property
+    def ranks(self) -> bool:
+        """Whether it holds a pair to rank: an accepted and a rejected candidate."""
+        return bool(self.accepted.any() and (~self.accepted).any())
+
+
+def ranking_loss(
+    cost: CostNet, judged: Sequence[JudgedBatch], pairs: int, rng: np.random.Generator
+) -> tuple[torch.Tensor, float]:
+    """``mean -log sigmoid(C(r) - C(a))`` over ``pairs`` random (accepted ``a``, rejected
+    ``r``) pairs, each within one batch, and the fraction of them the cost ranks right."""
+    usable = [b for b in judged if b.ranks]
+    counts = np.bincount(rng.integers(len(usable), size=pairs), minlength=len(usable))
+    margins = []
+    for batch, n in zip(usable, counts, strict=True):
+        if n == 0:
+            continue
+        a = rng.choice(np.flatnonzero(batch.accepted), size=n)
+        r = rng.choice(np.flatnonzero(~batch.accepted), size=n)
+        idx = np.concatenate([a, r])
+        totals = cost(_t(batch.obs[idx]), _t(batch.actions[idx])).sum(dim=1)
+        margins.append(totals[n:] - totals[:n])  # C(r) - C(a): positive when ranked right
+    margin = torch.cat(margins)
+    return nn.functional.softplus(-margin).mean(), float((margin > 0).float().mean())
+
+
+@dataclass(frozen=True)
 class DiscriminatorStats:
     """Mean over one round's discriminator updates."""
 
@@ -222,6 +277,8 @@ class DiscriminatorStats:
     accuracy_policy: float
     """Fraction of policy pairs with ``D < 1/2``."""
     grad_penalty: float
+    ranking_accuracy: float = float("nan")
+    """With ``ranking_weight``: fraction of the verdicts' pairs the cost ranked right."""
 
     @property
     def accuracy(self) -> float:
@@ -238,10 +295,13 @@ def train_discriminator(
     settings: IRLSettings,
     rng: np.random.Generator,
     updates: int | None = None,
+    judged: Sequence[JudgedBatch] = (),
 ) -> DiscriminatorStats:
-    """Update ``c_theta`` by BCE on selected (label 1) against policy (label 0) pairs."""
+    """Update ``c_theta`` by BCE on selected (label 1) against policy (label 0) pairs, plus
+    ``settings.ranking_weight`` times the verdicts' ranking loss on ``judged``."""
     bce = nn.BCEWithLogitsLoss()
-    totals = np.zeros(4)
+    rank = settings.ranking_weight > 0 and any(b.ranks for b in judged)
+    totals = np.zeros(5)
     updates = updates or settings.updates_per_round
     for _ in range(updates):
         ie = rng.integers(len(selected), size=settings.batch_size)
@@ -260,17 +320,23 @@ def train_discriminator(
         # cost smooth, so the policy's reward does not explode where D is over-confident.
         grads = torch.autograd.grad(cost_e.sum(), (obs_e, act_e), create_graph=True)
         penalty = sum(g.pow(2).sum(dim=1) for g in grads).mean()
+        total = loss + settings.grad_penalty * penalty
+        ranked = float("nan")
+        if rank:
+            ranking, ranked = ranking_loss(cost, judged, settings.ranking_pairs, rng)
+            total = total + settings.ranking_weight * ranking
         optimizer.zero_grad()
-        (loss + settings.grad_penalty * penalty).backward()
+        total.backward()
         optimizer.step()
         totals += [
             loss.item(),
             (logit_e > 0).float().mean().item(),
             (logit_p < 0).float().mean().item(),
             penalty.item(),
+            ranked,
         ]
     mean = totals / updates
-    return DiscriminatorStats(float(mean[0]), float(mean[1]), float(mean[2]), float(mean[3]))
+    return DiscriminatorStats(*(float(m) for m in mean))
 
 
 def make_optimizer(cost: CostNet, settings: IRLSettings) -> torch.optim.Optimizer:

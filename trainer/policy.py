@@ -23,6 +23,7 @@ from trainer.irl import (
     CostNet,
     DiscriminatorStats,
     IRLSettings,
+    JudgedBatch,
     PairBatch,
     policy_reward,
     train_discriminator,
@@ -295,8 +296,10 @@ class LearnedReward(BaseCallback):
         value_warmup_rounds: int = 0,
         rejected: PairBatch | None = None,
         basic_cost: CostNet | None = None,
+        judged: Sequence[JudgedBatch] = (),
     ) -> None:
         super().__init__()
+        self.judged = judged
         self.value_warmup_rounds = value_warmup_rounds
         self.basic_cost = basic_cost
         self.rejected = rejected
@@ -334,6 +337,7 @@ class LearnedReward(BaseCallback):
             settings=self.settings,
             rng=self.rng,
             updates=self.settings.updates_first_round if not self.rounds else None,
+            judged=self.judged,
         )
         with torch.no_grad():
             cost = self.cost(torch.as_tensor(obs), torch.as_tensor(actions))

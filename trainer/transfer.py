@@ -22,7 +22,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from trainer.emulator import max_rejections
-from trainer.irl import CostNet, IRLSettings, PairBatch, make_optimizer
+from trainer.irl import CostNet, IRLSettings, JudgedBatch, PairBatch, make_optimizer
 from trainer.policy import (
     BehaviourAnchor,
     LearnedReward,
@@ -149,6 +149,18 @@ class TrainStats:
     policy_std: float
     verdict_step: float = 0.0
     """Norm of the move of ``policy.verdict_step`` before the training (0: none)."""
+    ranking_accuracy: float | None = None
+    """With ``irl.ranking_weight``: the fraction of the verdicts' (accepted, rejected) pairs
+    the cost ranked right over the last quarter of rounds."""
+
+
+def judged_batch(trajectories: list[Trajectory], accepted: list[bool]) -> JudgedBatch:
+    """One batch's judged candidates, stacked (they share the task's horizon)."""
+    return JudgedBatch(
+        np.stack([t.obs[:-1] for t in trajectories]).astype(np.float32),
+        np.stack([t.actions for t in trajectories]).astype(np.float32),
+        np.asarray(accepted, dtype=bool),
+    )
 
 
 def train_policy(
@@ -163,6 +175,7 @@ def train_policy(
     value_warmup_rounds: int = 0,
     rejected: list[Trajectory] | None = None,
     basic_cost: CostNet | None = None,
+    judged: list[JudgedBatch] | None = None,
     progress=None,
 ) -> TrainStats:
     """N rounds of adversarial IRL and PPO against the selected set ``B_{i-1}``.
@@ -171,6 +184,7 @@ def train_policy(
     with ``bc_epochs_per_round``, again before every round but the first.
     ``rejected`` trajectories, if any, join the policy samples as D's negatives.
     ``basic_cost`` is episode 1's frozen cost net (see ``IRLSettings.basic_cost_weight``).
+    ``judged`` batches feed the verdicts' ranking term (``IRLSettings.ranking_weight``).
     """
     selected_pairs = pairs(selected)
     if bc_epochs:
@@ -185,6 +199,7 @@ def train_policy(
         value_warmup_rounds=value_warmup_rounds,
         rejected=pairs(rejected) if rejected else None,
         basic_cost=basic_cost,
+        judged=judged or (),
     )
     callbacks: list[BaseCallback] = [callback]
     if bc_epochs_per_round:
@@ -202,6 +217,11 @@ def train_policy(
         accuracy_policy=float(np.mean([r.discriminator.accuracy_policy for r in last])),
         learned_reward_mean=float(np.mean([r.reward_mean for r in last])),
         policy_std=last[-1].policy_std,
+        ranking_accuracy=(
+            float(np.mean([r.discriminator.ranking_accuracy for r in last]))
+            if irl.ranking_weight and judged and any(b.ranks for b in judged)
+            else None
+        ),
     )
 
 

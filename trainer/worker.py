@@ -23,7 +23,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from trainer.config import TransferConfig
 from trainer.episode_sets import EpisodeSets
 from trainer.experts import load_demos, shipped_dir
-from trainer.irl import CostNet
+from trainer.irl import CostNet, JudgedBatch
 from trainer.labelers import Labeler
 from trainer.policy import (
     candidate_log_std,
@@ -57,6 +57,7 @@ from trainer.transfer import (
     TrainStats,
     cost_correlation,
     evaluate,
+    judged_batch,
     load_cost,
     sample_candidates,
     select,
@@ -227,9 +228,16 @@ class TransferWorker:
             value_warmup_rounds=policy.value_warmup_rounds,
             rejected=self.sets.rejected(index) if self.config.irl.rejected_negatives else None,
             basic_cost=self._basic_cost(index, learner),
+            judged=self._judged(index),
             progress=progress,
         )
         return dataclasses.replace(stats, verdict_step=moved)
+
+    def _judged(self, index: int) -> list[JudgedBatch] | None:
+        """The pooled episodes' judged batches, for ``irl.ranking_weight``."""
+        if not self.config.irl.ranking_weight:
+            return None
+        return [judged_batch(t, accepted) for t, accepted in self.sets.judged(index)]
 
     def _basic_cost(self, index: int, learner: Learner) -> CostNet | None:
         """Episode 1's cost net, frozen, from its checkpoint (``irl.basic_cost_weight``)."""

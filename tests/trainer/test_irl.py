@@ -11,6 +11,7 @@ import torch
 from trainer.irl import (
     CostNet,
     IRLSettings,
+    JudgedBatch,
     PairBatch,
     cost_estimate,
     discriminator_logit,
@@ -175,3 +176,53 @@ def test_entropy_weight_scales_only_the_policy_rewards_log_pi_term():
     ]
     assert torch.equal(*(policy_reward(cost, log_pi, g) for g in gails))
     assert torch.equal(*(logit_for(cost, log_pi, g) for g in gails))
+
+
+def _ranked_by_first_coordinate(rng: np.random.Generator, n: int = 40, steps: int = 10):
+    """A batch whose verdicts accept the half with the lower mean first coordinate."""
+    obs = rng.normal(size=(n, steps, 2)).astype(np.float32)
+    obs[..., 0] += rng.normal(size=(n, 1))  # each trajectory's own level
+    actions = rng.normal(size=(n, steps, 1)).astype(np.float32)
+    level = obs[..., 0].mean(axis=1)
+    return JudgedBatch(obs, actions, level < np.median(level))
+
+
+@pytest.mark.parametrize("weight", [0.0, 1.0])
+def test_ranking_term_teaches_the_cost_the_verdicts_order(weight):
+    """``irl.ranking_weight``: where the BCE has nothing to tell apart (selected and policy
+    pairs from one distribution), the ranking term alone makes the cost rank the verdicts'
+    pairs, and a fresh batch judged the same way, as they were judged."""
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    train, fresh = _ranked_by_first_coordinate(rng), _ranked_by_first_coordinate(rng)
+    flat = PairBatch(train.obs.reshape(-1, 2), train.actions.reshape(-1, 1))
+    settings = IRLSettings(
+        hidden=(16,), updates_per_round=300, ranking_weight=weight, grad_penalty=0.0
+    )
+    cost = CostNet.for_data(flat.obs, flat.actions, settings.hidden)
+    stats = train_discriminator(
+        cost,
+        make_optimizer(cost, settings),
+        selected=flat,
+        policy=flat,
+        log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
+        settings=settings,
+        rng=rng,
+        judged=[train],
+    )
+    with torch.no_grad():
+        totals = cost(torch.as_tensor(fresh.obs), torch.as_tensor(fresh.actions)).sum(1).numpy()
+    right = (totals[~fresh.accepted][None, :] > totals[fresh.accepted][:, None]).mean()
+    if weight:
+        assert stats.ranking_accuracy > 0.75  # the mean over all updates, the first ones too
+        assert right > 0.9
+    else:
+        assert np.isnan(stats.ranking_accuracy)
+        assert right < 0.8
+
+
+def test_ranking_settings_are_checked():
+    with pytest.raises(ValueError, match="ranking_weight"):
+        IRLSettings(ranking_weight=-1)
+    with pytest.raises(ValueError, match="ranking_pairs"):
+        IRLSettings(ranking_pairs=0)

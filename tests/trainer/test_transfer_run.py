@@ -155,6 +155,49 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
     assert seen[0] == n_envs * n_steps + sum(t.length for t in got)
 
 
+def test_ranking_pairs_are_the_pooled_episodes_verdicts(factory, data_dir):
+    """``irl.ranking_weight``: episode 3 ranks within each of episodes 1 and 2, by their
+    verdicts (skipped candidates in neither side), and each episode records how well its
+    cost ranked them; episode 1 (which imitates ``B_0``) has none."""
+    from trainer.store import majority
+
+    config = _config().with_overrides(["irl.selected_episodes=2", "irl.ranking_weight=1"])
+    run = resume_or_create(factory, config, data_dir)
+    labeler = EmulatorLabeler(
+        Emulator(EmulatorSettings(temperature=10.0, skip_rate=0.3), np.random.default_rng(0)),
+        factory,
+    )
+    worker = TransferWorker(factory, run.id, labeler, data_dir=data_dir)
+    worker.run_all()
+    assert worker.sets.judged(1) == []
+    with factory.begin() as session:
+        episodes = list_episodes(session, run.id)
+        expected, skipped = [], 0
+        for e in episodes[1:]:
+            accepted = {c.id for c, r in selected_candidates(session, e.id)}
+            given = effective_verdicts(session, e.id)
+            candidates = list_candidates(session, e.id)
+            judged = [c for c in candidates if majority(given.get(c.id, {})) is not None]
+            skipped += len(candidates) - len(judged)
+            expected.append(sorted((c.true_target_cost, c.id in accepted) for c in judged))
+        stats = [e.stats["train"]["ranking_accuracy"] for e in episodes[1:]]
+    got = [
+        sorted((t.target_cost, a) for t, a in zip(ts, acc, strict=True))
+        for ts, acc in worker.sets.judged(3)
+    ]
+    assert (
+        skipped
+        and len(got) == 2
+        and all(any(a for _, a in g) and not all(a for _, a in g) for g in got)
+    )
+    for g, e in zip(got, expected, strict=True):
+        assert [a for _, a in g] == [a for _, a in e]
+        assert [c for c, _ in g] == pytest.approx([c for c, _ in e])
+    assert stats[0] is None and 0.0 <= stats[1] <= 1.0
+    with pytest.raises(ValueError, match="ranking_weight"):
+        _config().with_overrides(["irl.ranking_weight=-1"])
+
+
 class _Crash(Exception):
     pass
 
