@@ -90,7 +90,11 @@ class IRLSettings:
     c_theta(s_t, a_t)`` (Bradley-Terry, as in T-REX): the learned cost ranks whole
     trajectories as the verdicts did. D's BCE alone learns how like the selected set a pair
     is, so PPO on it climbs no further than the accepted half; a cost that ranks can point
-    past it. The pairs come from the episodes the selected set pools."""
+    past it. The pairs come from the episodes the selected set pools. Measured
+    (benchmarks/RESULTS.md, "Reacher: a ranking term on the verdicts' pairs" and the
+    HalfCheetah section after it): the reacher ends far below its default (-0.05 +- 0.44 at
+    weight 1 against 0.66 +- 0.15, 3 seeds) as the arm's effort, which the verdicts never
+    judge, blows up; HalfCheetah ends level (0.86 +- 0.05 against 0.87 +- 0.04, 6 seeds)."""
     ranking_pairs: int = 16
     """(accepted, rejected) pairs per discriminator update for ``ranking_weight``."""
     input_clip: float = 0.0
