@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from trainer.irl import IRLSettings
 from trainer.store import (
+    CandidateRecord,
     EpisodeRecord,
     effective_verdicts,
     get_episode,
@@ -60,17 +61,12 @@ class EpisodeSets:
     def judged(self, index: int) -> list[tuple[list[Trajectory], list[bool]]]:
         """The judged candidates of each episode the selected set pools for ``index``, with
         whether the verdicts accepted each (as ``verdicts_of``; skipped ones left out):
-        the pairs of ``irl.ranking_weight``. None for episode 1, which imitates ``B_0``."""
+        the pairs of ``irl.ranking_weight``. An empty list for episode 1, which imitates
+        ``B_0``."""
         batches = []
         for j in recent(index, self.irl.selected_episodes) if index > 1 else ():
-            with self.factory.begin() as session:
-                paths = [
-                    c.traj_path
-                    for c in list_candidates(session, get_episode(session, self.run_id, j).id)
-                ]
-            verdicts = self.verdicts_of(j)
-            kept = [(p, v) for p, v in zip(paths, verdicts, strict=True) if v is not None]
-            trajectories = [Trajectory.load(str(self.artifacts / p)) for p, _ in kept]
+            kept = [(c, v) for c, v in self._verdicts(j) if v is not None]
+            trajectories = [Trajectory.load(str(self.artifacts / c.traj_path)) for c, _ in kept]
             batches.append((trajectories, [v is Verdict.ACCEPT for _, v in kept]))
         return batches
 
@@ -78,19 +74,22 @@ class EpisodeSets:
         """Episode ``index``'s verdicts as its selection took them, in candidate order:
         ACCEPT for the members it accepted, REJECT for those it put back and, as ``rejected``
         reads them, for the others the verdicts reject; None for skipped ones."""
+        return [v for _, v in self._verdicts(index)]
+
+    def _verdicts(self, index: int) -> list[tuple[CandidateRecord, Verdict | None]]:
         with self.factory.begin() as session:
             episode = get_episode(session, self.run_id, index)
             given = effective_verdicts(session, episode.id)
             reasons = {c.id: r for c, r in selected_candidates(session, episode.id)}
             candidates = list_candidates(session, episode.id)
-        verdicts: list[Verdict | None] = []
+        verdicts: list[tuple[CandidateRecord, Verdict | None]] = []
         for c in candidates:
             if c.id in reasons:
                 accepted = reasons[c.id] is SelectionReason.ACCEPTED
-                verdicts.append(Verdict.ACCEPT if accepted else Verdict.REJECT)
+                verdicts.append((c, Verdict.ACCEPT if accepted else Verdict.REJECT))
             else:
                 rejected = majority(given.get(c.id, {})) is Verdict.REJECT
-                verdicts.append(Verdict.REJECT if rejected else None)
+                verdicts.append((c, Verdict.REJECT if rejected else None))
         return verdicts
 
     def selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:

@@ -93,8 +93,11 @@ class IRLSettings:
     past it. The pairs come from the episodes the selected set pools. Measured
     (benchmarks/RESULTS.md, "Reacher: a ranking term on the verdicts' pairs" and the
     HalfCheetah section after it): the reacher ends far below its default (-0.05 +- 0.44 at
-    weight 1 against 0.66 +- 0.15, 3 seeds) as the arm's effort, which the verdicts never
-    judge, blows up; HalfCheetah ends level (0.86 +- 0.05 against 0.87 +- 0.04, 6 seeds)."""
+    weight 1 against 0.66 +- 0.15, 3 seeds): the distance it judges stalls after episode 5
+    and the arm's effort, which the verdicts never judge, grows; HalfCheetah ends level
+    (0.86 +- 0.05 against 0.87 +- 0.04, 6 seeds). The sums make its scale grow with the
+    horizon: on HalfCheetah's 200 steps it outweighs D's cross-entropy (D's accuracy below
+    chance in the later episodes)."""
     ranking_pairs: int = 16
     """(accepted, rejected) pairs per discriminator update for ``ranking_weight``."""
     input_clip: float = 0.0
@@ -244,6 +247,8 @@ class JudgedBatch:
             self.obs.shape[:2] == self.actions.shape[:2] and len(self.accepted) == len(self.obs)
         ):
             raise ValueError("obs, actions and accepted must agree in candidates and steps")
+        if self.accepted.dtype != bool:
+            raise ValueError(f"accepted must be a bool array, got {self.accepted.dtype}")
 
     @property
     def ranks(self) -> bool:
@@ -257,6 +262,8 @@ def ranking_loss(
     """``mean -log sigmoid(C(r) - C(a))`` over ``pairs`` random (accepted ``a``, rejected
     ``r``) pairs, each within one batch, and the fraction of them the cost ranks right."""
     usable = [b for b in judged if b.ranks]
+    if not usable:
+        raise ValueError("no judged batch holds both an accepted and a rejected candidate")
     counts = np.bincount(rng.integers(len(usable), size=pairs), minlength=len(usable))
     margins = []
     for batch, n in zip(usable, counts, strict=True):

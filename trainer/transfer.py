@@ -208,6 +208,7 @@ def train_policy(
         callbacks.append(progress)
     learner.model.learn(total_timesteps=steps, callback=callbacks, reset_num_timesteps=False)
     last = callback.rounds[-max(1, len(callback.rounds) // 4) :]  # the last quarter of rounds
+    ranked = [r.discriminator.ranking_accuracy for r in last]  # NaN where nothing was ranked
     return TrainStats(
         steps=steps,
         rounds=len(callback.rounds),
@@ -217,11 +218,7 @@ def train_policy(
         accuracy_policy=float(np.mean([r.discriminator.accuracy_policy for r in last])),
         learned_reward_mean=float(np.mean([r.reward_mean for r in last])),
         policy_std=last[-1].policy_std,
-        ranking_accuracy=(
-            float(np.mean([r.discriminator.ranking_accuracy for r in last]))
-            if irl.ranking_weight and judged and any(b.ranks for b in judged)
-            else None
-        ),
+        ranking_accuracy=None if np.isnan(ranked).any() else float(np.mean(ranked)),
     )
 
 

@@ -16,6 +16,7 @@ from trainer.irl import (
     cost_estimate,
     discriminator_logit,
     make_optimizer,
+    ranking_loss,
     train_discriminator,
 )
 
@@ -221,8 +222,61 @@ def test_ranking_term_teaches_the_cost_the_verdicts_order(weight):
         assert right < 0.8
 
 
+def test_ranking_pairs_stay_within_their_batch():
+    """Pairs are drawn inside one batch: with a cost equal to the first coordinate, batch A
+    (accepted at 0, rejected at 1) and batch B (accepted at 10, rejected at 11) rank right
+    within each, while an accepted candidate of B against a rejected one of A would not."""
+    steps = 5
+
+    def batch(accepted_at: float, rejected_at: float) -> JudgedBatch:
+        obs = np.zeros((4, steps, 2), dtype=np.float32)
+        obs[:2, :, 0], obs[2:, :, 0] = accepted_at, rejected_at
+        return JudgedBatch(obs, np.zeros((4, steps, 1), np.float32), np.array([1, 1, 0, 0], bool))
+
+    loss, right = ranking_loss(
+        lambda obs, actions: obs[..., 0],
+        [batch(0.0, 1.0), batch(10.0, 11.0)],
+        200,
+        np.random.default_rng(0),
+    )
+    assert right == 1.0
+    assert loss.item() == pytest.approx(math.log1p(math.exp(-steps)), rel=1e-6)
+
+
+def test_ranking_weight_zero_changes_nothing():
+    """At weight 0 the judged batches are not read: the same updates, the same draws."""
+    rng = np.random.default_rng(0)
+    judged = _ranked_by_first_coordinate(rng)
+    flat = PairBatch(judged.obs.reshape(-1, 2), judged.actions.reshape(-1, 1))
+    settings = IRLSettings(hidden=(8,), updates_per_round=20)
+    results = []
+    for given in ([judged], ()):
+        torch.manual_seed(0)
+        cost = CostNet.for_data(flat.obs, flat.actions, settings.hidden)
+        draws = np.random.default_rng(1)
+        train_discriminator(
+            cost,
+            make_optimizer(cost, settings),
+            selected=flat,
+            policy=flat,
+            log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
+            settings=settings,
+            rng=draws,
+            judged=given,
+        )
+        results.append(([p.detach().clone() for p in cost.parameters()], draws.random()))
+    (with_judged, next_a), (without, next_b) = results
+    assert next_a == next_b
+    assert all(torch.equal(a, b) for a, b in zip(with_judged, without, strict=True))
+
+
 def test_ranking_settings_are_checked():
     with pytest.raises(ValueError, match="ranking_weight"):
         IRLSettings(ranking_weight=-1)
     with pytest.raises(ValueError, match="ranking_pairs"):
         IRLSettings(ranking_pairs=0)
+    with pytest.raises(ValueError, match="bool"):
+        JudgedBatch(np.zeros((2, 3, 1)), np.zeros((2, 3, 1)), np.array([1, 0]))
+    with pytest.raises(ValueError, match="both an accepted and a rejected"):
+        everyone = JudgedBatch(np.zeros((2, 3, 1)), np.zeros((2, 3, 1)), np.ones(2, bool))
+        ranking_loss(lambda o, a: o[..., 0], [everyone], 4, np.random.default_rng(0))

@@ -158,10 +158,11 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
 def test_ranking_pairs_are_the_pooled_episodes_verdicts(factory, data_dir):
     """``irl.ranking_weight``: episode 3 ranks within each of episodes 1 and 2, by their
     verdicts (skipped candidates in neither side), and each episode records how well its
-    cost ranked them; episode 1 (which imitates ``B_0``) has none."""
+    cost ranked them; episode 1 (which imitates ``B_0``) has none. Put-back candidates rank as
+    the rejected ones they are."""
     from trainer.store import majority
 
-    config = _config().with_overrides(["irl.selected_episodes=2", "irl.ranking_weight=1"])
+    config = _config(beta=0.5).with_overrides(["irl.selected_episodes=2", "irl.ranking_weight=1"])
     run = resume_or_create(factory, config, data_dir)
     labeler = EmulatorLabeler(
         Emulator(EmulatorSettings(temperature=10.0, skip_rate=0.3), np.random.default_rng(0)),
@@ -172,9 +173,11 @@ def test_ranking_pairs_are_the_pooled_episodes_verdicts(factory, data_dir):
     assert worker.sets.judged(1) == []
     with factory.begin() as session:
         episodes = list_episodes(session, run.id)
-        expected, skipped = [], 0
+        expected, skipped, put_back = [], 0, 0
         for e in episodes[1:]:
-            accepted = {c.id for c, r in selected_candidates(session, e.id)}
+            members = selected_candidates(session, e.id)
+            accepted = {c.id for c, r in members if r is SelectionReason.ACCEPTED}
+            put_back += sum(r is SelectionReason.PUT_BACK for _, r in members)
             given = effective_verdicts(session, e.id)
             candidates = list_candidates(session, e.id)
             judged = [c for c in candidates if majority(given.get(c.id, {})) is not None]
