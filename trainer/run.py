@@ -52,11 +52,16 @@ def finished_run(data_dir: Path) -> TransferWorker:
 def resume_or_create(
     factory: sessionmaker[Session], config: TransferConfig, data_dir: Path
 ) -> RunRecord:
-    """The unfinished run with exactly this config, or a new one."""
+    """The unfinished run with exactly this config, or a new one. A stored config is read
+    with today's defaults for the settings it predates, so a run started before an upgrade
+    that only added options resumes."""
     wanted = json.loads(json.dumps(config.to_dict()))
     with factory.begin() as session:
         for run in list_runs(session):
-            if run.config == wanted and run.state not in (RunState.DONE, RunState.STOPPED):
+            if _as_today(run.config) == wanted and run.state not in (
+                RunState.DONE,
+                RunState.STOPPED,
+            ):
                 log.warning("resuming run %d", run.id)
                 return run
         artifacts = f"runs/{config.task}-{uuid.uuid4().hex[:8]}"
@@ -66,6 +71,15 @@ def resume_or_create(
         )
     (data_dir / artifacts / "config.json").write_text(json.dumps(wanted, indent=1))
     return run
+
+
+def _as_today(stored: dict) -> dict | None:
+    """A stored config with the settings it lacks at their defaults; None if this version
+    cannot read it (a setting it does not know, or a value it refuses)."""
+    try:
+        return json.loads(json.dumps(TransferConfig.from_dict(stored).to_dict()))
+    except (TypeError, ValueError):
+        return None
 
 
 def run_with_progress(

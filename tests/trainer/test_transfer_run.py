@@ -231,6 +231,29 @@ class _RestLabeler:
         self.inner.label(episode_id, [(c, t) for c, t in batch if c.id not in given])
 
 
+def test_a_run_from_before_an_upgrade_that_added_options_resumes(factory, data_dir):
+    """A stored config that predates some settings (here the ranking term's) is the same
+    run when those settings are at their defaults; one that names a setting this version
+    does not know, or is another config, is not."""
+    from trainer.store.models import RunRow
+
+    config = _config()
+    first = resume_or_create(factory, config, data_dir)
+    with factory.begin() as session:
+        row = session.get(RunRow, first.id)
+        older = {**row.config, "irl": dict(row.config["irl"])}
+        del older["irl"]["ranking_weight"], older["irl"]["ranking_pairs"]
+        row.config = older
+    assert resume_or_create(factory, config, data_dir).id == first.id
+    with factory.begin() as session:
+        row = session.get(RunRow, first.id)
+        row.config = {**older, "irl": {**older["irl"], "from_a_newer_version": 1}}
+    second = resume_or_create(factory, config, data_dir)
+    assert second.id != first.id
+    other = config.with_overrides(["irl.ranking_weight=1"])
+    assert resume_or_create(factory, other, data_dir).id not in (first.id, second.id)
+
+
 def test_interrupted_run_resumes_from_last_completed_episode(factory, data_dir):
     run = resume_or_create(factory, _config(seed=3), data_dir)
     with pytest.raises(_Crash):
