@@ -95,9 +95,8 @@ class IRLSettings:
     HalfCheetah section after it): the reacher ends far below its default (-0.05 +- 0.44 at
     weight 1 against 0.66 +- 0.15, 3 seeds): the distance it judges stalls after episode 5
     and the arm's effort, which the verdicts never judge, grows; HalfCheetah ends level
-    (0.86 +- 0.05 against 0.87 +- 0.04, 6 seeds). The sums make its scale grow with the
-    horizon: on HalfCheetah's 200 steps it outweighs D's cross-entropy (D's accuracy below
-    chance in the later episodes)."""
+    (0.86 +- 0.05 against 0.87 +- 0.04, 6 seeds); the ant ends lower (0.48 +- 0.12 against
+    0.68 +- 0.08, 3 seeds)."""
     ranking_pairs: int = 16
     """(accepted, rejected) pairs per discriminator update for ``ranking_weight``."""
     input_clip: float = 0.0
