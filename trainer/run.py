@@ -55,7 +55,7 @@ def resume_or_create(
     """The unfinished run with exactly this config, or a new one. A stored config is read
     with today's defaults for the settings it predates, so a run started before an upgrade
     that only added options resumes."""
-    wanted = json.loads(json.dumps(config.to_dict()))
+    wanted = _as_json(config)
     with factory.begin() as session:
         for run in list_runs(session):
             if _as_today(run.config) == wanted and run.state not in (
@@ -77,9 +77,14 @@ def _as_today(stored: dict) -> dict | None:
     """A stored config with the settings it lacks at their defaults; None if this version
     cannot read it (a setting it does not know, or a value it refuses)."""
     try:
-        return json.loads(json.dumps(TransferConfig.from_dict(stored).to_dict()))
+        return _as_json(TransferConfig.from_dict(stored))
     except (TypeError, ValueError):
         return None
+
+
+def _as_json(config: TransferConfig) -> dict:
+    """A config as the store holds it (tuples as lists)."""
+    return json.loads(json.dumps(config.to_dict()))
 
 
 def run_with_progress(

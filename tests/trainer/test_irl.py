@@ -36,6 +36,20 @@ def _normal_log_pdf(x: torch.Tensor, mean: float, std: float) -> torch.Tensor:
     return -0.5 * ((x - mean) / std) ** 2 - math.log(std) - 0.5 * math.log(2 * math.pi)
 
 
+def _train_against_standard_normal(cost, settings, selected, policy, rng, **kw):
+    """``train_discriminator`` with a fresh optimizer and ``pi = N(0, 1)`` on the actions."""
+    return train_discriminator(
+        cost,
+        make_optimizer(cost, settings),
+        selected=selected,
+        policy=policy,
+        log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
+        settings=settings,
+        rng=rng,
+        **kw,
+    )
+
+
 def test_trained_discriminator_recovers_density_ratio():
     """With pi = N(0, 1) and the selected set ~ N(1, 0.5), D / (1 - D) -> p_E / pi."""
     rng = np.random.default_rng(0)
@@ -53,15 +67,7 @@ def test_trained_discriminator_recovers_density_ratio():
         weight_decay=0.0,
     )
     cost = CostNet.for_data(policy.obs, policy.actions, settings.hidden)
-    stats = train_discriminator(
-        cost,
-        make_optimizer(cost, settings),
-        selected=expert,
-        policy=policy,
-        log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
-        settings=settings,
-        rng=rng,
-    )
+    stats = _train_against_standard_normal(cost, settings, expert, policy, rng)
     grid = torch.linspace(0.2, 1.8, 9).unsqueeze(-1)
     with torch.no_grad():
         logit = discriminator_logit(
@@ -188,6 +194,10 @@ def _ranked_by_first_coordinate(rng: np.random.Generator, n: int = 40, steps: in
     return JudgedBatch(obs, actions, level < np.median(level))
 
 
+def _pairs_of(batch: JudgedBatch) -> PairBatch:
+    return PairBatch(batch.obs.reshape(-1, 2), batch.actions.reshape(-1, 1))
+
+
 @pytest.mark.parametrize("weight", [0.0, 1.0])
 def test_ranking_term_teaches_the_cost_the_verdicts_order(weight):
     """``irl.ranking_weight``: where the BCE has nothing to tell apart (selected and policy
@@ -196,21 +206,12 @@ def test_ranking_term_teaches_the_cost_the_verdicts_order(weight):
     rng = np.random.default_rng(0)
     torch.manual_seed(0)
     train, fresh = _ranked_by_first_coordinate(rng), _ranked_by_first_coordinate(rng)
-    flat = PairBatch(train.obs.reshape(-1, 2), train.actions.reshape(-1, 1))
+    flat = _pairs_of(train)
     settings = IRLSettings(
         hidden=(16,), updates_per_round=300, ranking_weight=weight, grad_penalty=0.0
     )
     cost = CostNet.for_data(flat.obs, flat.actions, settings.hidden)
-    stats = train_discriminator(
-        cost,
-        make_optimizer(cost, settings),
-        selected=flat,
-        policy=flat,
-        log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
-        settings=settings,
-        rng=rng,
-        judged=[train],
-    )
+    stats = _train_against_standard_normal(cost, settings, flat, flat, rng, judged=[train])
     with torch.no_grad():
         totals = cost(torch.as_tensor(fresh.obs), torch.as_tensor(fresh.actions)).sum(1).numpy()
     right = (totals[~fresh.accepted][None, :] > totals[fresh.accepted][:, None]).mean()
@@ -247,23 +248,14 @@ def test_ranking_weight_zero_changes_nothing():
     """At weight 0 the judged batches are not read: the same updates, the same draws."""
     rng = np.random.default_rng(0)
     judged = _ranked_by_first_coordinate(rng)
-    flat = PairBatch(judged.obs.reshape(-1, 2), judged.actions.reshape(-1, 1))
+    flat = _pairs_of(judged)
     settings = IRLSettings(hidden=(8,), updates_per_round=20)
     results = []
     for given in ([judged], ()):
         torch.manual_seed(0)
         cost = CostNet.for_data(flat.obs, flat.actions, settings.hidden)
         draws = np.random.default_rng(1)
-        train_discriminator(
-            cost,
-            make_optimizer(cost, settings),
-            selected=flat,
-            policy=flat,
-            log_prob=lambda o, a: _normal_log_pdf(a, 0.0, 1.0).squeeze(-1),
-            settings=settings,
-            rng=draws,
-            judged=given,
-        )
+        _train_against_standard_normal(cost, settings, flat, flat, draws, judged=given)
         results.append(([p.detach().clone() for p in cost.parameters()], draws.random()))
     (with_judged, next_a), (without, next_b) = results
     assert next_a == next_b

@@ -31,9 +31,12 @@ def _config(task: str = TASK, **kw) -> TransferConfig:
     )
 
 
-def _labeler(factory, seed=0):
+def _labeler(factory, seed=0, skip_rate=0.0):
     return EmulatorLabeler(
-        Emulator(EmulatorSettings(temperature=10.0), np.random.default_rng(seed)), factory
+        Emulator(
+            EmulatorSettings(temperature=10.0, skip_rate=skip_rate), np.random.default_rng(seed)
+        ),
+        factory,
     )
 
 
@@ -115,11 +118,7 @@ def test_rejected_candidates_join_the_negatives_when_set(factory, data_dir, monk
 
     config = _config().with_overrides(["irl.selected_episodes=2", "irl.rejected_negatives=true"])
     run = resume_or_create(factory, config, data_dir)
-    labeler = EmulatorLabeler(
-        Emulator(EmulatorSettings(temperature=10.0, skip_rate=0.3), np.random.default_rng(0)),
-        factory,
-    )
-    worker = TransferWorker(factory, run.id, labeler, data_dir=data_dir)
+    worker = TransferWorker(factory, run.id, _labeler(factory, skip_rate=0.3), data_dir=data_dir)
     worker.run_all()
     with factory.begin() as session:
         _, e1, e2 = list_episodes(session, run.id)
@@ -164,11 +163,7 @@ def test_ranking_pairs_are_the_pooled_episodes_verdicts(factory, data_dir):
 
     config = _config(beta=0.5).with_overrides(["irl.selected_episodes=2", "irl.ranking_weight=1"])
     run = resume_or_create(factory, config, data_dir)
-    labeler = EmulatorLabeler(
-        Emulator(EmulatorSettings(temperature=10.0, skip_rate=0.3), np.random.default_rng(0)),
-        factory,
-    )
-    worker = TransferWorker(factory, run.id, labeler, data_dir=data_dir)
+    worker = TransferWorker(factory, run.id, _labeler(factory, skip_rate=0.3), data_dir=data_dir)
     worker.run_all()
     assert worker.sets.judged(1) == []
     with factory.begin() as session:
