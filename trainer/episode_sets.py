@@ -6,6 +6,7 @@ resumed worker trains on exactly what an uninterrupted one would have.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from sqlalchemy.orm import Session, sessionmaker
@@ -22,23 +23,53 @@ from trainer.store import (
 )
 from trainer.types import SelectionReason, Trajectory, Verdict
 
+JUDGED_DEMOS_FILE = "judged_demos.json"
+"""In episode 1's folder, with ``policy.judged_demos``: the places in its batch that hold
+demonstrations."""
+
 
 class EpisodeSets:
     """The selected and rejected trajectories of one run's episodes."""
 
     def __init__(
-        self, factory: sessionmaker[Session], run_id: int, artifacts: Path, irl: IRLSettings
+        self,
+        factory: sessionmaker[Session],
+        run_id: int,
+        artifacts: Path,
+        irl: IRLSettings,
+        *,
+        judged_demos: bool = False,
     ) -> None:
         self.factory = factory
         self.run_id = run_id
         self.artifacts = artifacts
         self.irl = irl
+        self.judged_demos = judged_demos
 
     def training(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
-        the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default)."""
+        the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default), and with
+        ``policy.judged_demos`` the demonstrations episode 1's verdicts accepted."""
         episodes = range(1) if index == 1 else recent(index, self.irl.selected_episodes)
-        return [member for j in episodes for member in self.selected_of(j)]
+        members = [member for j in episodes for member in self.selected_of(j)]
+        if self.judged_demos and index > 1 and 1 not in episodes:
+            members += self.accepted_demos()
+        return members
+
+    def accepted_demos(self) -> list[tuple[Trajectory, SelectionReason]]:
+        """The demonstrations that episode 1's verdicts accepted (``policy.judged_demos``),
+        by the places its batch recorded for them."""
+        places = set(
+            json.loads((self.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).read_text())
+        )
+        with self.factory.begin() as session:
+            episode = get_episode(session, self.run_id, 1)
+            members = selected_candidates(session, episode.id)
+        return [
+            (Trajectory.load(str(self.artifacts / c.traj_path)), r)
+            for c, r in members
+            if c.index in places and r is SelectionReason.ACCEPTED
+        ]
 
     def rejected(self, index: int) -> list[Trajectory]:
         """The rejected candidates (by their verdicts, not put back) of the episodes whose

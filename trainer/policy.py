@@ -78,6 +78,16 @@ class PolicySettings:
     accept every noiseless candidate in each episode read from 3 on, even a drifted one, as
     the mean beats its noisy neighbours, so none becomes a negative; 10 of 100 ends at 0.62
     against 0.64 without (6 seeds), hence off."""
+    judged_demos: bool = False
+    """Put the demonstrations ``B_0`` in episode 1's batch, at random places among its K
+    candidates, for the same verdicts (so episode 1 asks for K + |B_0| of them); the ones
+    the verdicts accept join the training set of every later episode. Winnow's addition,
+    not the paper's Algorithm 1, where only samples of pi are judged: where the target task
+    is one of the basic task's modes (HalfCheetah's backward run, the ant's +y), the
+    verdicts pick that mode's demonstrations out directly. People see them as candidates,
+    unmarked; the run records which places were demonstrations (``judged_demos.json`` in
+    episode 1's folder). Not with ``verdict_step``, which reads the batch's rows as gSDE
+    samples."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -159,6 +169,8 @@ class PolicySettings:
                 "policy.noiseless_candidates works without policy.mirrored_candidates and "
                 "policy.verdict_step"
             )
+        if self.judged_demos and self.verdict_step:
+            raise ValueError("policy.judged_demos works without policy.verdict_step")
         if self.mirrored_candidates and not self.use_sde:
             raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")
         if not 0.0 < self.learning_rate_decay <= 1.0:

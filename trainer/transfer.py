@@ -11,6 +11,7 @@ The orchestration with the store (states, checkpoints, resume) lives in ``traine
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -269,6 +270,24 @@ def sample_candidates(
         )
         for t in trajs
     ]
+
+
+def with_demonstrations(
+    candidates: list[Trajectory],
+    demos: list[Trajectory],
+    learner: Learner,
+    rng: np.random.Generator,
+) -> tuple[list[Trajectory], list[int]]:
+    """The batch of ``policy.judged_demos``: the candidates and the demonstrations (with the
+    learned cost per step, as candidates have it) in a random order, and the places in it
+    that hold demonstrations."""
+    pool = candidates + [
+        dataclasses.replace(d, learned_costs=learner.cost.numpy_cost(d.obs[:-1], d.actions))
+        for d in demos
+    ]
+    order = rng.permutation(len(pool))
+    places = [i for i, j in enumerate(order) if j >= len(candidates)]
+    return [pool[j] for j in order], places
 
 
 @dataclass(frozen=True)

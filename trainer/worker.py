@@ -9,6 +9,7 @@ appears whole or not at all; an episode interrupted before ``selected`` is redon
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import time
 from collections.abc import Callable
@@ -21,7 +22,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from stable_baselines3.common.callbacks import BaseCallback
 
 from trainer.config import TransferConfig
-from trainer.episode_sets import EpisodeSets
+from trainer.episode_sets import JUDGED_DEMOS_FILE, EpisodeSets
 from trainer.experts import load_demos, shipped_dir
 from trainer.irl import CostNet, JudgedBatch
 from trainer.labelers import Labeler
@@ -62,6 +63,7 @@ from trainer.transfer import (
     sample_candidates,
     select,
     train_policy,
+    with_demonstrations,
 )
 from trainer.types import (
     CandidateSource,
@@ -76,7 +78,8 @@ log = logging.getLogger(__name__)
 
 EXPLORATION_FILE = "exploration.npy"
 """An episode's gSDE exploration matrices, one per candidate in candidate order (not saved
-with ``policy.noiseless_candidates``, whose rows would not line up with the candidates)."""
+with ``policy.noiseless_candidates``, or for the batch that holds ``policy.judged_demos``,
+whose rows would not line up with the candidates)."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(phase, done, total)``: ``phase`` like ``"episode 3: training"``."""
@@ -151,7 +154,13 @@ class TransferWorker:
         self.config = TransferConfig.from_dict(run.config)
         self.task: Task = get_task(self.config.task)
         self.artifacts = data_dir / run.artifacts_dir
-        self.sets = EpisodeSets(factory, run_id, self.artifacts, self.config.irl)
+        self.sets = EpisodeSets(
+            factory,
+            run_id,
+            self.artifacts,
+            self.config.irl,
+            judged_demos=self.config.policy.judged_demos,
+        )
 
     def run_all(self) -> list[EpisodeStats]:
         """Run from the last selected episode to the stop rule; returns the new episodes' stats.
@@ -291,8 +300,15 @@ class TransferWorker:
         )
         exploration = exploration_matrices(learner.model)  # before anything redraws them
         episode_dir = self.artifacts / "episodes" / str(index)
+        demo_places = None
+        if index == 1 and self.config.policy.judged_demos:
+            demos = [t for t, _ in self.sets.selected_of(0)]
+            mix = np.random.default_rng([self.config.seed, index, 2])
+            candidates, demo_places = with_demonstrations(candidates, demos, learner, mix)
         creates = self._save_candidates(episode_dir, candidates)
-        if exploration is not None and not self.config.policy.noiseless_candidates:
+        if demo_places is not None:
+            (episode_dir / JUDGED_DEMOS_FILE).write_text(json.dumps(demo_places))
+        elif exploration is not None and not self.config.policy.noiseless_candidates:
             np.save(episode_dir / EXPLORATION_FILE, exploration)
         checkpoint = self.artifacts / "checkpoints" / str(index)
         learner.save(checkpoint)

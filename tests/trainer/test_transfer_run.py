@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sqlite3
@@ -194,6 +195,48 @@ def test_ranking_pairs_are_the_pooled_episodes_verdicts(factory, data_dir):
     assert stats[0] is None and 0.0 <= stats[1] <= 1.0
     with pytest.raises(ValueError, match="ranking_weight"):
         _config().with_overrides(["irl.ranking_weight=-1"])
+
+
+def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, data_dir):
+    """``policy.judged_demos``: episode 1's batch holds its 8 candidates and ``B_0`` at the
+    places the run records, every one judged; episode 2's holds candidates only. The demos
+    the verdicts accepted (not the put-back ones) join episode 3's training set beside
+    ``B_2``; without the option they do not."""
+    from trainer.episode_sets import JUDGED_DEMOS_FILE, EpisodeSets
+    from trainer.types import Trajectory
+
+    config = _config(beta=0.5).with_overrides(["policy.judged_demos=true"])
+    run = resume_or_create(factory, config, data_dir)
+    worker = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir)
+    worker.run_all()
+    artifacts = data_dir / run.artifacts_dir
+    places = json.loads((artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).read_text())
+    with factory.begin() as session:
+        e0, e1, e2 = list_episodes(session, run.id)
+        demos = list_candidates(session, e0.id)
+        batch = list_candidates(session, e1.id)
+        assert len(batch) == 8 + len(demos) and len(places) == len(demos)
+        assert len(list_candidates(session, e2.id)) == 8
+        assert len(effective_verdicts(session, e1.id)) == len(batch)
+        reasons = {c.index: r for c, r in selected_candidates(session, e1.id)}
+    shown = [Trajectory.load(str(artifacts / batch[i].traj_path)) for i in places]
+    assert all(t.learned_costs is not None for t in shown)
+    assert sorted(t.target_cost for t in shown) == pytest.approx(
+        sorted(d.true_target_cost for d in demos)
+    )
+    accepted = [i for i in places if reasons.get(i) is SelectionReason.ACCEPTED]
+    assert accepted and any(reasons.get(i) is SelectionReason.PUT_BACK for i in range(len(batch)))
+    got = worker.sets.accepted_demos()
+    assert sorted(t.target_cost for t, _ in got) == pytest.approx(
+        sorted(batch[i].true_target_cost for i in accepted)
+    )
+    assert len(worker.sets.training(2)) == len(reasons)  # B_1 holds them already
+    b2 = worker.sets.selected_of(2)
+    assert len(worker.sets.training(3)) == len(b2) + len(accepted)
+    plain = EpisodeSets(factory, run.id, artifacts, config.irl)
+    assert len(plain.training(3)) == len(b2)
+    with pytest.raises(ValueError, match="judged_demos"):
+        _config().with_overrides(["policy.judged_demos=true", "policy.verdict_step=1"])
 
 
 class _Crash(Exception):
