@@ -87,7 +87,9 @@ class PolicySettings:
     verdicts pick that mode's demonstrations out directly. People see them as candidates,
     unmarked; the run records which places were demonstrations (``judged_demos.json`` in
     episode 1's folder). Not with ``verdict_step``, which reads the batch's rows as gSDE
-    samples."""
+    samples. Measured (benchmarks/RESULTS.md, "HalfCheetah and the ant: the demonstrations
+    judged in episode 1"): HalfCheetah 0.92 +- 0.02 at episode 10 against 0.87 +- 0.04 (6
+    seeds), so that task turns it on."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the

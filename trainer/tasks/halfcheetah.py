@@ -134,11 +134,17 @@ TASK = register(
         # episode 1's batch stays wide, so it still tells the two directions apart. 6 seeds,
         # default budget 0.87 +- 0.04 against 0.82 +- 0.03, paper budget 0.87 +- 0.04 as
         # before ("HalfCheetah: candidates at half the noise from episode 2").
+        # Episode 1's batch also holds the 20 demonstrations, judged blind with its 50
+        # candidates (policy.judged_demos): the verdicts accept the 10 backward ones, which
+        # then stay in every training set. 6 seeds, default budget: 0.92 +- 0.02 at episode
+        # 10 (at least 0.90 from episode 5, every seed at least 0.90 at episode 10), against
+        # 0.87 +- 0.04 ("HalfCheetah and the ant: the demonstrations judged in episode 1").
         learner_overrides=(
             *gaussian_exploration(NOISE_STD),
             "irl.basic_cost_weight=1",
             "policy.candidate_log_std=-3.0",
             "policy.candidate_log_std_from=2",
+            "policy.judged_demos=true",
         ),
         renderer="trainer.tasks.halfcheetah:make_renderer",
         # C_h of the shipped demos (benchmarks/experts.py): forward 470 to 620, backward
