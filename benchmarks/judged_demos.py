@@ -4,7 +4,8 @@ With that option episode 1's batch holds the demonstrations ``B_0`` among its ca
 the places its ``judged_demos.json`` records. This script prints, per run, how many of the
 demonstrations and of the policy's candidates the verdicts accepted, the accepted
 demonstrations' true target cost, and the basic task's mode of each (as ``winnow demos``
-recorded them in the task's ``experts.json``). Read from the store: nothing is trained.
+recorded them in the task's ``experts.json``, numbered as there: HalfCheetah's 1 is the
+backward run, the ant's 1 is +y). Read from the store: nothing is trained.
 
     python benchmarks/judged_demos.py --run benchmarks/out/transfer-ant-jd/ant-direction-seed0 \
         benchmarks/out/transfer-ant-jd/ant-direction-seed1
@@ -26,7 +27,6 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.stored_run import open_run  # noqa: E402
 from trainer.episode_sets import JUDGED_DEMOS_FILE  # noqa: E402
 from trainer.experts import shipped_dir  # noqa: E402
-from trainer.store import get_episode, list_candidates  # noqa: E402
 from trainer.types import Verdict  # noqa: E402
 
 
@@ -39,25 +39,26 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for folder in args.run:
         worker = open_run(parser, folder)
-        path = worker.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE
-        if not path.exists():
+        if not (worker.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).exists():
             parser.error(f"{folder}: no {JUDGED_DEMOS_FILE}; was it run with policy.judged_demos?")
-        places = set(json.loads(path.read_text()))
-        with worker.factory.begin() as session:
-            demos = list_candidates(session, get_episode(session, worker.run_id, 0).id)
-            batch = list_candidates(session, get_episode(session, worker.run_id, 1).id)
+        places = set(worker.sets.demo_places())
         modes = json.loads((shipped_dir(worker.task) / "experts.json").read_text())["demo_modes"]
-        mode_of = {round(d.true_target_cost, 6): modes[d.index] for d in demos}
-        verdicts = worker.sets.verdicts_of(1)
-        accepted = [c for c, v in zip(batch, verdicts, strict=True) if v is Verdict.ACCEPT]
-        shown = [c for c in accepted if c.index in places]
-        costs = np.array([c.true_target_cost for c in shown])
-        tally = Counter(mode_of.get(round(c.true_target_cost, 6), "?") for c in shown)
+        demos = [t for t, _ in worker.sets.selected_of(0)]  # B_0, in the order of demo_modes
+        shown = [t for t, _ in worker.sets.accepted_demos()]
+        tally = Counter(
+            next(
+                (modes[k] for k, d in enumerate(demos) if np.array_equal(d.actions, t.actions)), "?"
+            )
+            for t in shown
+        )
+        accepted = sum(v is Verdict.ACCEPT for v in worker.sets.verdicts_of(1))
+        batch = len(worker.sets.verdicts_of(1))
+        costs = np.array([t.target_cost for t in shown])
         spread = f"{costs.mean():.0f} ({costs.min():.0f} to {costs.max():.0f})" if shown else "-"
         print(
             f"| {folder} | {len(shown)} / {len(places)} | {spread} | "
             f"{', '.join(f'{m}: {n}' for m, n in sorted(tally.items()))} | "
-            f"{len(accepted) - len(shown)} / {len(batch) - len(places)} |"
+            f"{accepted - len(shown)} / {batch - len(places)} |"
         )
 
 

@@ -56,12 +56,14 @@ class EpisodeSets:
             members += self.accepted_demos()
         return members
 
+    def demo_places(self) -> list[int]:
+        """The places in episode 1's batch that hold demonstrations (``policy.judged_demos``)."""
+        return json.loads((self.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).read_text())
+
     def accepted_demos(self) -> list[tuple[Trajectory, SelectionReason]]:
         """The demonstrations that episode 1's verdicts accepted (``policy.judged_demos``),
         by the places its batch recorded for them."""
-        places = set(
-            json.loads((self.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).read_text())
-        )
+        places = set(self.demo_places())
         with self.factory.begin() as session:
             episode = get_episode(session, self.run_id, 1)
             members = selected_candidates(session, episode.id)

@@ -79,17 +79,23 @@ class PolicySettings:
     the mean beats its noisy neighbours, so none becomes a negative; 10 of 100 ends at 0.62
     against 0.64 without (6 seeds), hence off."""
     judged_demos: bool = False
-    """Put the demonstrations ``B_0`` in episode 1's batch, at random places among its K
-    candidates, for the same verdicts (so episode 1 asks for K + |B_0| of them); the ones
-    the verdicts accept join the training set of every later episode. Winnow's addition,
-    not the paper's Algorithm 1, where only samples of pi are judged: where the target task
-    is one of the basic task's modes (HalfCheetah's backward run, the ant's +y), the
-    verdicts pick that mode's demonstrations out directly. People see them as candidates,
-    unmarked; the run records which places were demonstrations (``judged_demos.json`` in
-    episode 1's folder). Not with ``verdict_step``, which reads the batch's rows as gSDE
-    samples. Measured (benchmarks/RESULTS.md, "HalfCheetah and the ant: the demonstrations
-    judged in episode 1"): HalfCheetah 0.92 +- 0.02 at episode 10 against 0.87 +- 0.04 (6
-    seeds), so that task turns it on."""
+    """Put the demonstrations ``B_0`` in episode 1's batch for the same verdicts: the batch
+    is the K candidates and ``B_0`` in a random order (so episode 1 asks for K + |B_0|
+    verdicts), and the demonstrations the verdicts accept join the training set of every
+    later episode (put-back ones do not; rejected ones are D's negatives, with
+    ``irl.rejected_negatives``, only while episode 1 is in the pooled window). Episode 1's
+    batch statistics (its rejection rate, which the epsilon stop reads, the candidates'
+    mean target cost, the cost's correlation with ``c_tar``) cover the demonstrations too.
+    Winnow's addition, not the paper's Algorithm 1, where only samples of pi are judged:
+    where the target task is one of the basic task's modes, the verdicts can pick that
+    mode's demonstrations out. People see them as candidates, unmarked; the run records
+    which places were demonstrations (``judged_demos.json`` in episode 1's folder). Not with
+    ``verdict_step`` (it reads the batch's rows as gSDE samples) or ``mirrored_candidates``
+    (the order breaks its pairs). Measured (benchmarks/RESULTS.md, "HalfCheetah and the ant:
+    the demonstrations judged in episode 1"): on HalfCheetah the verdicts accept exactly
+    the 10 backward demonstrations in every seed, and it ends at 0.92 +- 0.02 at episode 10
+    against 0.87 +- 0.04 (6 seeds), so that task turns it on; on the ant they accept the 5
+    +y ones and 3-6 sideways ones."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -171,8 +177,11 @@ class PolicySettings:
                 "policy.noiseless_candidates works without policy.mirrored_candidates and "
                 "policy.verdict_step"
             )
-        if self.judged_demos and self.verdict_step:
-            raise ValueError("policy.judged_demos works without policy.verdict_step")
+        if self.judged_demos and (self.verdict_step or self.mirrored_candidates):
+            raise ValueError(
+                "policy.judged_demos works without policy.verdict_step and "
+                "policy.mirrored_candidates"
+            )
         if self.mirrored_candidates and not self.use_sde:
             raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")
         if not 0.0 < self.learning_rate_decay <= 1.0:

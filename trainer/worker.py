@@ -272,7 +272,8 @@ class TransferWorker:
         )
 
     def _publish_batch(self, index: int, learner: Learner) -> EpisodeRecord:
-        """Steps 1-2: train, sample K candidates, render them, offer the batch for verdicts.
+        """Steps 1-2: train, sample K candidates (with ``policy.judged_demos``, episode 1's
+        batch holds ``B_0`` too), render them, offer the batch for verdicts.
 
         The trained learner is checkpointed before the batch is offered, so that a restart
         while verdicts come in resumes at the verdicts instead of throwing them away.

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sqlite3
@@ -202,7 +201,7 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
     places the run records, every one judged; episode 2's holds candidates only. The demos
     the verdicts accepted (not the put-back ones) join episode 3's training set beside
     ``B_2``; without the option they do not."""
-    from trainer.episode_sets import JUDGED_DEMOS_FILE, EpisodeSets
+    from trainer.episode_sets import EpisodeSets
     from trainer.types import Trajectory
 
     config = _config(beta=0.5).with_overrides(["policy.judged_demos=true"])
@@ -210,7 +209,7 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
     worker = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir)
     worker.run_all()
     artifacts = data_dir / run.artifacts_dir
-    places = json.loads((artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).read_text())
+    places = worker.sets.demo_places()
     with factory.begin() as session:
         e0, e1, e2 = list_episodes(session, run.id)
         demos = list_candidates(session, e0.id)
@@ -224,19 +223,20 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
     assert sorted(t.target_cost for t in shown) == pytest.approx(
         sorted(d.true_target_cost for d in demos)
     )
+    assert places != list(range(8, len(batch)))  # at random places, not appended
     accepted = [i for i in places if reasons.get(i) is SelectionReason.ACCEPTED]
-    assert accepted and any(reasons.get(i) is SelectionReason.PUT_BACK for i in range(len(batch)))
-    got = worker.sets.accepted_demos()
-    assert sorted(t.target_cost for t, _ in got) == pytest.approx(
-        sorted(batch[i].true_target_cost for i in accepted)
-    )
+    assert accepted and any(reasons.get(i) is SelectionReason.PUT_BACK for i in places)
+    want = sorted(batch[i].true_target_cost for i in accepted)
+    assert sorted(t.target_cost for t, _ in worker.sets.accepted_demos()) == pytest.approx(want)
     assert len(worker.sets.training(2)) == len(reasons)  # B_1 holds them already
-    b2 = worker.sets.selected_of(2)
-    assert len(worker.sets.training(3)) == len(b2) + len(accepted)
+    b2 = sorted(t.target_cost for t, _ in worker.sets.selected_of(2))
+    got = sorted(t.target_cost for t, _ in worker.sets.training(3))
+    assert got == pytest.approx(sorted(b2 + want))
     plain = EpisodeSets(factory, run.id, artifacts, config.irl)
     assert len(plain.training(3)) == len(b2)
-    with pytest.raises(ValueError, match="judged_demos"):
-        _config().with_overrides(["policy.judged_demos=true", "policy.verdict_step=1"])
+    for other in ("policy.verdict_step=1", "policy.mirrored_candidates=true"):
+        with pytest.raises(ValueError, match="judged_demos"):
+            _config().with_overrides(["policy.use_sde=true", "policy.judged_demos=true", other])
 
 
 class _Crash(Exception):
