@@ -94,8 +94,11 @@ class PolicySettings:
     (the order breaks its pairs). Measured (benchmarks/RESULTS.md, "HalfCheetah and the ant:
     the demonstrations judged in episode 1"): on HalfCheetah the verdicts accept exactly
     the 10 backward demonstrations in every seed, and it ends at 0.92 +- 0.02 at episode 10
-    against 0.87 +- 0.04 (6 seeds), so that task turns it on; on the ant they accept the 5
-    +y ones and 3-6 sideways ones."""
+    against 0.87 +- 0.04 (6 seeds); on the ant they accept the 5 +y ones and 3-6 sideways
+    ones, and it ends at 0.77 +- 0.06 against 0.69 +- 0.06 (6 seeds). Both tasks turn it on.
+    On the mountain car (3 seeds) it reaches 0.99 at episode 6 instead of 4, so it stays off
+    there; the reacher, whose demonstrations reach A or B and never the midpoint, keeps it
+    off (not measured)."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the

@@ -505,6 +505,7 @@ def test_new_runs_start_with_the_tasks_learner_settings():
     assert ant.irl.rejected_negatives and ant.irl.selected_episodes == 1
     assert not ant.policy.use_sde and ant.policy.log_std_init == pytest.approx(np.log(0.15), 1e-4)
     assert ant.policy.candidate_log_std == -2.2 and ant.policy.candidate_log_std_from == 2
+    assert ant.policy.judged_demos
     halfcheetah = TransferConfig.for_task("halfcheetah-backward", budget="smoke")
     assert halfcheetah.policy.judged_demos and halfcheetah.irl.basic_cost_weight == 1
     mountaincar = TransferConfig.for_task(TASK, budget="smoke")

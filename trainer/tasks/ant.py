@@ -147,12 +147,18 @@ TASK = register(
         # (-2.6, std 0.074) lifted most seeds more but sank one into a slow +y gait whichever
         # episode it started at, since a narrow batch holds nothing much faster to choose
         # ("Ant: candidates at two thirds of the noise from episode 2").
+        # Episode 1's batch also holds the 20 demonstrations, judged blind with its 50
+        # candidates (policy.judged_demos): the verdicts accept the 5 +y ones and 3-6 that
+        # run sideways, and those stay in every training set. 6 seeds: 0.77 +- 0.06 at
+        # episode 10 against 0.69 +- 0.06, five seeds higher (+0.05 to +0.12), one level
+        # ("HalfCheetah and the ant: the demonstrations judged in episode 1").
         demo_noise_std=NOISE_STD,
         learner_overrides=(
             *gaussian_exploration(NOISE_STD),
             "irl.rejected_negatives=true",
             "policy.candidate_log_std=-2.2",
             "policy.candidate_log_std_from=2",
+            "policy.judged_demos=true",
         ),
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
