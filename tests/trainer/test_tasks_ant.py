@@ -159,7 +159,12 @@ def test_smoke_transfer_run(factory, data_dir):
     """Two episodes of Algorithm 1 from the shipped demos, every candidate judged and stored."""
     config, stats = smoke_transfer(factory, data_dir, NAME)
     assert [s.episode for s in stats] == [1, 2]
-    for s in stats:
-        assert s.accepted + s.rejected == s.candidates == config.budget_settings.candidates
+    k, demos = (
+        config.budget_settings.candidates,
+        len(load_demos(shipped_dir(get_task(NAME)) / "demos.npz")),
+    )
+    assert config.policy.judged_demos  # episode 1 judges B_0 beside its K candidates
+    for s, batch in zip(stats, (k + demos, k), strict=True):
+        assert s.accepted + s.rejected == s.candidates == batch
         assert s.rejected <= s.candidates // 2
         assert np.isfinite(s.evaluation.target_cost)
