@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections import Counter
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -34,31 +34,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, nargs="+", required=True, help="runs' data folders")
     args = parser.parse_args()
-    columns = "demos accepted / of | their C_tar, mean (range) | their modes"
+    columns = "demos accepted / of | their C_tar, mean (range) | their modes: count (mean C_tar)"
     print(f"| run | {columns} | candidates accepted / of |")
     print("|---|---|---|---|---|")
     for folder in args.run:
         worker = open_run(parser, folder)
-        if not (worker.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).exists():
+        try:
+            places = set(worker.sets.demo_places())
+        except FileNotFoundError:
             parser.error(f"{folder}: no {JUDGED_DEMOS_FILE}; was it run with policy.judged_demos?")
-        places = set(worker.sets.demo_places())
         modes = json.loads((shipped_dir(worker.task) / "experts.json").read_text())["demo_modes"]
         demos = [t for t, _ in worker.sets.selected_of(0)]  # B_0, in the order of demo_modes
         shown = [t for t, _ in worker.sets.accepted_demos()]
-        tally = Counter(
-            next(
-                (modes[k] for k, d in enumerate(demos) if np.array_equal(d.actions, t.actions)), "?"
-            )
-            for t in shown
-        )
-        accepted = sum(v is Verdict.ACCEPT for v in worker.sets.verdicts_of(1))
-        batch = len(worker.sets.verdicts_of(1))
+        by_mode = defaultdict(list)
+        for t in shown:
+            k = next(k for k, d in enumerate(demos) if np.array_equal(d.actions, t.actions))
+            by_mode[modes[k]].append(t.target_cost)
+        verdicts = worker.sets.verdicts_of(1)
+        accepted = sum(v is Verdict.ACCEPT for v in verdicts)
         costs = np.array([t.target_cost for t in shown])
         spread = f"{costs.mean():.0f} ({costs.min():.0f} to {costs.max():.0f})" if shown else "-"
+        tally = ", ".join(f"{m}: {len(c)} ({np.mean(c):.0f})" for m, c in sorted(by_mode.items()))
         print(
-            f"| {folder} | {len(shown)} / {len(places)} | {spread} | "
-            f"{', '.join(f'{m}: {n}' for m, n in sorted(tally.items()))} | "
-            f"{accepted - len(shown)} / {batch - len(places)} |"
+            f"| {folder} | {len(shown)} / {len(places)} | {spread} | {tally} | "
+            f"{accepted - len(shown)} / {len(verdicts) - len(places)} |"
         )
 
 
