@@ -24,8 +24,8 @@ from trainer.store import (
 from trainer.types import SelectionReason, Trajectory, Verdict
 
 JUDGED_DEMOS_FILE = "judged_demos.json"
-"""In episode 1's folder, with ``policy.judged_demos``: the places in its batch that hold
-demonstrations."""
+"""In episode 1's folder, with ``policy.judged_demos`` (in every episode's, with
+``policy.rejudged_demos``): the places in its batch that hold demonstrations."""
 
 
 class EpisodeSets:
@@ -39,33 +39,39 @@ class EpisodeSets:
         irl: IRLSettings,
         *,
         judged_demos: bool = False,
+        rejudged_demos: bool = False,
     ) -> None:
         self.factory = factory
         self.run_id = run_id
         self.artifacts = artifacts
         self.irl = irl
         self.judged_demos = judged_demos
+        self.rejudged_demos = rejudged_demos
 
     def training(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
         the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default), and with
-        ``policy.judged_demos`` the demonstrations episode 1's verdicts accepted."""
+        ``policy.judged_demos`` the demonstrations episode 1's verdicts accepted (with
+        ``policy.rejudged_demos`` those are in ``B_{i-1}`` already, as the demonstrations its
+        own verdicts accepted again)."""
         episodes = range(1) if index == 1 else recent(index, self.irl.selected_episodes)
         members = [member for j in episodes for member in self.selected_of(j)]
-        if self.judged_demos and index > 1 and 1 not in episodes:
+        if self.judged_demos and not self.rejudged_demos and index > 1 and 1 not in episodes:
             members += self.accepted_demos()
         return members
 
-    def demo_places(self) -> list[int]:
-        """The places in episode 1's batch that hold demonstrations (``policy.judged_demos``)."""
-        return json.loads((self.artifacts / "episodes" / "1" / JUDGED_DEMOS_FILE).read_text())
+    def demo_places(self, index: int = 1) -> list[int]:
+        """The places in episode ``index``'s batch that hold demonstrations
+        (``policy.judged_demos``; after episode 1 only with ``policy.rejudged_demos``)."""
+        path = self.artifacts / "episodes" / str(index) / JUDGED_DEMOS_FILE
+        return json.loads(path.read_text())
 
-    def accepted_demos(self) -> list[tuple[Trajectory, SelectionReason]]:
-        """The demonstrations that episode 1's verdicts accepted (``policy.judged_demos``),
-        by the places its batch recorded for them."""
-        places = set(self.demo_places())
+    def accepted_demos(self, index: int = 1) -> list[tuple[Trajectory, SelectionReason]]:
+        """The demonstrations that episode ``index``'s verdicts accepted
+        (``policy.judged_demos``), by the places its batch recorded for them."""
+        places = set(self.demo_places(index))
         with self.factory.begin() as session:
-            episode = get_episode(session, self.run_id, 1)
+            episode = get_episode(session, self.run_id, index)
             members = selected_candidates(session, episode.id)
         return [
             (Trajectory.load(str(self.artifacts / c.traj_path)), r)

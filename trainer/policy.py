@@ -99,6 +99,15 @@ class PolicySettings:
     On the mountain car (3 seeds) it reaches 0.99 at episode 6 instead of 4, so it stays off
     there; the reacher, whose demonstrations reach A or B and never the midpoint, keeps it
     off (not measured)."""
+    rejudged_demos: bool = False
+    """With ``judged_demos``: each later episode's batch holds again the demonstrations the
+    previous episode's verdicts accepted, in a random order among its K candidates, so they
+    stay in the training set (through ``B_{i-1}``) only while the verdicts still prefer them
+    to the policy's samples; a rejected one leaves for good. Episode ``i`` asks for K
+    verdicts plus the demonstrations kept by episode ``i - 1``, and records their places in
+    its own ``judged_demos.json``. Where the first verdicts also accept demonstrations of
+    other modes (the ant's sideways runners beside its +y ones), a batch of policy samples
+    that already run the target's way outranks them. Winnow's addition; off by default."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -185,6 +194,8 @@ class PolicySettings:
                 "policy.judged_demos works without policy.verdict_step and "
                 "policy.mirrored_candidates"
             )
+        if self.rejudged_demos and not self.judged_demos:
+            raise ValueError("policy.rejudged_demos needs policy.judged_demos=true")
         if self.mirrored_candidates and not self.use_sde:
             raise ValueError("policy.mirrored_candidates needs policy.use_sde=true")
         if not 0.0 < self.learning_rate_decay <= 1.0:

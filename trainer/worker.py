@@ -160,6 +160,7 @@ class TransferWorker:
             self.artifacts,
             self.config.irl,
             judged_demos=self.config.policy.judged_demos,
+            rejudged_demos=self.config.policy.rejudged_demos,
         )
 
     def run_all(self) -> list[EpisodeStats]:
@@ -271,6 +272,17 @@ class TransferWorker:
             size=self.config.policy.verdict_step,
         )
 
+    def _demos_to_judge(self, index: int) -> list[Trajectory] | None:
+        """The demonstrations episode ``index``'s batch holds (None: none are judged there):
+        ``B_0`` in episode 1 with ``policy.judged_demos``; with ``policy.rejudged_demos``,
+        in each later one those the previous episode's verdicts accepted (maybe none)."""
+        policy = self.config.policy
+        if index == 1 and policy.judged_demos:
+            return [t for t, _ in self.sets.selected_of(0)]
+        if index > 1 and policy.rejudged_demos:
+            return [t for t, _ in self.sets.accepted_demos(index - 1)]
+        return None
+
     def _publish_batch(self, index: int, learner: Learner) -> EpisodeRecord:
         """Steps 1-2: train, sample K candidates (with ``policy.judged_demos``, episode 1's
         batch holds ``B_0`` too), render them, offer the batch for verdicts.
@@ -302,8 +314,8 @@ class TransferWorker:
         exploration = exploration_matrices(learner.model)  # before anything redraws them
         episode_dir = self.artifacts / "episodes" / str(index)
         demo_places = None
-        if index == 1 and self.config.policy.judged_demos:
-            demos = [t for t, _ in self.sets.selected_of(0)]
+        demos = self._demos_to_judge(index)
+        if demos is not None:
             mix = np.random.default_rng([self.config.seed, index, 2])
             candidates, demo_places = with_demonstrations(candidates, demos, learner, mix)
         creates = self._save_candidates(episode_dir, candidates)

@@ -239,6 +239,37 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
             _config().with_overrides(["policy.use_sde=true", "policy.judged_demos=true", other])
 
 
+def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir):
+    """``policy.rejudged_demos``: episode 2's batch holds its 8 candidates and the demos
+    episode 1's verdicts accepted (not the put-back or rejected ones), at the places it
+    records; episode 3 trains on ``B_2`` alone, which holds those episode 2 accepted again."""
+    from trainer.types import Trajectory
+
+    config = _config(beta=0.5).with_overrides(
+        ["policy.judged_demos=true", "policy.rejudged_demos=true"]
+    )
+    run = resume_or_create(factory, config, data_dir)
+    worker = TransferWorker(factory, run.id, _labeler(factory), data_dir=data_dir)
+    worker.run_all()
+    artifacts = data_dir / run.artifacts_dir
+    kept = sorted(t.target_cost for t, _ in worker.sets.accepted_demos(1))
+    places = worker.sets.demo_places(2)
+    with factory.begin() as session:
+        _, e1, e2 = list_episodes(session, run.id)
+        batch = list_candidates(session, e2.id)
+        assert len(batch) == 8 + len(kept) and len(places) == len(kept)
+        assert len(effective_verdicts(session, e2.id)) == len(batch)
+        assert len(list_candidates(session, e1.id)) > len(batch)  # some were not kept
+    shown = [Trajectory.load(str(artifacts / batch[i].traj_path)) for i in places]
+    assert sorted(t.target_cost for t in shown) == pytest.approx(kept)
+    again = sorted(t.target_cost for t, _ in worker.sets.accepted_demos(2))
+    assert set(np.round(again, 6)) <= set(np.round(kept, 6))
+    b2 = sorted(t.target_cost for t, _ in worker.sets.selected_of(2))
+    assert sorted(t.target_cost for t, _ in worker.sets.training(3)) == pytest.approx(b2)
+    with pytest.raises(ValueError, match="rejudged_demos needs policy.judged_demos"):
+        _config().with_overrides(["policy.rejudged_demos=true"])
+
+
 class _Crash(Exception):
     pass
 
