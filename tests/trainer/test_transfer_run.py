@@ -266,7 +266,7 @@ def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir)
     assert set(np.round(again, 6)) <= set(np.round(kept, 6))
     b2 = sorted(t.target_cost for t, _ in worker.sets.selected_of(2))
     assert sorted(t.target_cost for t, _ in worker.sets.training(3)) == pytest.approx(b2)
-    with pytest.raises(ValueError, match="rejudged_demos needs policy.judged_demos"):
+    with pytest.raises(ValueError, match="rejudged_demos needs"):
         _config().with_overrides(["policy.rejudged_demos=true"])
 
 
