@@ -1,7 +1,9 @@
 """Which demonstrations episode 1's verdicts accepted, in runs with ``policy.judged_demos``.
 
 With that option episode 1's batch holds the demonstrations ``B_0`` among its candidates, at
-the places its ``judged_demos.json`` records. This script prints, per run, how many of the
+the places its ``judged_demos.json`` records (with ``policy.rejudged_demos`` each later
+episode's batch holds those the episode before accepted, and records them too: pass
+``--episodes``). This script prints, per run and episode, how many of the
 demonstrations and of the policy's candidates the verdicts accepted, the accepted
 demonstrations' true target cost, and the basic task's mode of each (as ``winnow demos``
 recorded them in the task's ``experts.json``, numbered as there: HalfCheetah's 1 is the
@@ -9,6 +11,8 @@ backward run, the ant's 1 is +y). Read from the store: nothing is trained.
 
     python benchmarks/judged_demos.py --run benchmarks/out/transfer-ant-jd/ant-direction-seed0 \
         benchmarks/out/transfer-ant-jd/ant-direction-seed1
+    python benchmarks/judged_demos.py --run benchmarks/out/transfer-ant-rj/ant-direction-seed0 \
+        --episodes 1 2 3 4
 """
 
 from __future__ import annotations
@@ -33,30 +37,36 @@ from trainer.types import Verdict  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, nargs="+", required=True, help="runs' data folders")
+    parser.add_argument(
+        "--episodes", type=int, nargs="+", default=[1], help="episodes to read (default: 1)"
+    )
     args = parser.parse_args()
     columns = "demos accepted / of | their C_tar, mean (range) | their modes: count (mean C_tar)"
-    print(f"| run | {columns} | candidates accepted / of |")
-    print("|---|---|---|---|---|")
-    for folder in args.run:
+    print(f"| run | episode | {columns} | candidates accepted / of |")
+    print("|---|---|---|---|---|---|")
+    for folder, episode in ((f, e) for f in args.run for e in args.episodes):
         worker = open_run(parser, folder)
         try:
-            places = set(worker.sets.demo_places())
+            places = set(worker.sets.demo_places(episode))
         except FileNotFoundError:
-            parser.error(f"{folder}: no {JUDGED_DEMOS_FILE}; was it run with policy.judged_demos?")
+            parser.error(
+                f"{folder}: episode {episode} has no {JUDGED_DEMOS_FILE}; was it run with "
+                "policy.judged_demos (policy.rejudged_demos after episode 1), and is it done?"
+            )
         modes = json.loads((shipped_dir(worker.task) / "experts.json").read_text())["demo_modes"]
         demos = [t for t, _ in worker.sets.selected_of(0)]  # B_0, in the order of demo_modes
-        shown = [t for t, _ in worker.sets.accepted_demos()]
+        shown = [t for t, _ in worker.sets.accepted_demos(episode)]
         by_mode = defaultdict(list)
         for t in shown:
             k = next(k for k, d in enumerate(demos) if np.array_equal(d.actions, t.actions))
             by_mode[modes[k]].append(t.target_cost)
-        verdicts = worker.sets.verdicts_of(1)
+        verdicts = worker.sets.verdicts_of(episode)
         accepted = sum(v is Verdict.ACCEPT for v in verdicts)
         costs = np.array([t.target_cost for t in shown])
         spread = f"{costs.mean():.0f} ({costs.min():.0f} to {costs.max():.0f})" if shown else "-"
         tally = ", ".join(f"{m}: {len(c)} ({np.mean(c):.0f})" for m, c in sorted(by_mode.items()))
         print(
-            f"| {folder} | {len(shown)} / {len(places)} | {spread} | {tally} | "
+            f"| {folder} | {episode} | {len(shown)} / {len(places)} | {spread} | {tally} | "
             f"{accepted - len(shown)} / {len(verdicts) - len(places)} |"
         )
 
