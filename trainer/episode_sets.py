@@ -40,6 +40,7 @@ class EpisodeSets:
         *,
         judged_demos: bool = False,
         rejudged_demos: bool = False,
+        demo_weight: int = 1,
     ) -> None:
         self.factory = factory
         self.run_id = run_id
@@ -47,17 +48,23 @@ class EpisodeSets:
         self.irl = irl
         self.judged_demos = judged_demos
         self.rejudged_demos = rejudged_demos
+        self.demo_weight = demo_weight
 
     def training(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """What episode ``index`` imitates: ``B_0`` for the first, else the selected sets of
         the last ``irl.selected_episodes`` episodes (``B_{i-1}`` alone by default), and with
         ``policy.judged_demos`` the demonstrations episode 1's verdicts accepted (with
         ``policy.rejudged_demos`` those are in ``B_{i-1}`` already, as the demonstrations its
-        own verdicts accepted again)."""
+        own verdicts accepted again). Each accepted demonstration counts
+        ``policy.judged_demo_weight`` times."""
         episodes = range(1) if index == 1 else recent(index, self.irl.selected_episodes)
         members = [member for j in episodes for member in self.selected_of(j)]
+        extra = self.demo_weight - 1
+        for j in episodes if self.judged_demos and extra else ():
+            if j == 1 or (j > 1 and self.rejudged_demos):
+                members += extra * self.accepted_demos(j)
         if self.judged_demos and not self.rejudged_demos and index > 1 and 1 not in episodes:
-            members += self.accepted_demos()
+            members += self.demo_weight * self.accepted_demos()
         return members
 
     def demo_places(self, index: int = 1) -> list[int]:

@@ -108,6 +108,12 @@ class PolicySettings:
     its own ``judged_demos.json``. Where the first verdicts also accept demonstrations of
     other modes (the ant's sideways runners beside its +y ones), a batch of policy samples
     that already run the target's way outranks them. Winnow's addition; off by default."""
+    judged_demo_weight: int = 1
+    """With ``judged_demos``: how many times each demonstration the verdicts accepted counts
+    in the training set (D's positives and the behaviour cloning), beside the accepted
+    candidates, which count once. The demonstrations come from an expert of the basic task;
+    where the verdicts keep some (``rejudged_demos``) that outrun the policy's accepted
+    half, they pull it further than the half does. Winnow's addition; 1 by default."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -193,6 +199,10 @@ class PolicySettings:
             raise ValueError(
                 "policy.judged_demos works without policy.verdict_step and "
                 "policy.mirrored_candidates"
+            )
+        if self.judged_demo_weight < 1:
+            raise ValueError(
+                f"policy.judged_demo_weight must be at least 1, got {self.judged_demo_weight}"
             )
         if self.rejudged_demos and not self.judged_demos:
             raise ValueError("policy.rejudged_demos needs policy.judged_demos=true")

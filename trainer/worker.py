@@ -161,6 +161,7 @@ class TransferWorker:
             self.config.irl,
             judged_demos=self.config.policy.judged_demos,
             rejudged_demos=self.config.policy.rejudged_demos,
+            demo_weight=self.config.policy.judged_demo_weight,
         )
 
     def run_all(self) -> list[EpisodeStats]:

@@ -200,7 +200,8 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
     """``policy.judged_demos``: episode 1's batch holds its 8 candidates and ``B_0`` at the
     places the run records, every one judged; episode 2's holds candidates only. The demos
     the verdicts accepted (not the put-back ones) join episode 3's training set beside
-    ``B_2``; without the option they do not."""
+    ``B_2``; without the option they do not; with ``policy.judged_demo_weight`` they count
+    that many times."""
     from trainer.episode_sets import EpisodeSets
     from trainer.types import Trajectory
 
@@ -234,6 +235,10 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
     assert got == pytest.approx(sorted(b2 + want))
     plain = EpisodeSets(factory, run.id, artifacts, config.irl)
     assert len(plain.training(3)) == len(b2)
+    heavy = EpisodeSets(factory, run.id, artifacts, config.irl, judged_demos=True, demo_weight=3)
+    assert len(heavy.training(2)) == len(reasons) + 2 * len(want)
+    got = sorted(t.target_cost for t, _ in heavy.training(3))
+    assert got == pytest.approx(sorted(b2 + 3 * want))
     for other in ("policy.verdict_step=1", "policy.mirrored_candidates=true"):
         with pytest.raises(ValueError, match="judged_demos"):
             _config().with_overrides(["policy.use_sde=true", "policy.judged_demos=true", other])
@@ -242,7 +247,9 @@ def test_judged_demos_join_episode_1s_batch_and_later_training_sets(factory, dat
 def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir):
     """``policy.rejudged_demos``: episode 2's batch holds its 8 candidates and the demos
     episode 1's verdicts accepted (not the put-back or rejected ones), at the places it
-    records; episode 3 trains on ``B_2`` alone, which holds those episode 2 accepted again."""
+    records; episode 3 trains on ``B_2`` alone, which holds those episode 2 accepted again
+    (with ``policy.judged_demo_weight``, each of them that many times)."""
+    from trainer.episode_sets import EpisodeSets
     from trainer.types import Trajectory
 
     config = _config(beta=0.5).with_overrides(
@@ -266,8 +273,21 @@ def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir)
     assert set(np.round(again, 6)) <= set(np.round(kept, 6))
     b2 = sorted(t.target_cost for t, _ in worker.sets.selected_of(2))
     assert sorted(t.target_cost for t, _ in worker.sets.training(3)) == pytest.approx(b2)
+    heavy = EpisodeSets(
+        factory,
+        run.id,
+        artifacts,
+        config.irl,
+        judged_demos=True,
+        rejudged_demos=True,
+        demo_weight=4,
+    )  # each demo episode 2 accepted counts 4 times in episode 3's training set
+    got = sorted(t.target_cost for t, _ in heavy.training(3))
+    assert got == pytest.approx(sorted(b2 + 3 * again))
     with pytest.raises(ValueError, match="rejudged_demos needs"):
         _config().with_overrides(["policy.rejudged_demos=true"])
+    with pytest.raises(ValueError, match="judged_demo_weight"):
+        _config().with_overrides(["policy.judged_demos=true", "policy.judged_demo_weight=0"])
 
 
 class _Crash(Exception):
