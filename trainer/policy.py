@@ -107,13 +107,19 @@ class PolicySettings:
     verdicts plus the demonstrations kept by episode ``i - 1``, and records their places in
     its own ``judged_demos.json``. Where the first verdicts also accept demonstrations of
     other modes (the ant's sideways runners beside its +y ones), a batch of policy samples
-    that already run the target's way outranks them. Winnow's addition; off by default."""
+    that already run the target's way outranks them. Winnow's addition. Measured
+    (benchmarks/RESULTS.md, "The demonstrations judged again in every episode", 3 seeds):
+    the verdicts drop the ant's sideways demonstrations at episode 2 and keep its 2-3
+    fastest +y ones to the end, yet the ant ends at 0.75 against 0.76 (ahead over episodes
+    5-8) and HalfCheetah at 0.91 against 0.92, hence off."""
     judged_demo_weight: int = 1
     """With ``judged_demos``: how many times each demonstration the verdicts accepted counts
     in the training set (D's positives and the behaviour cloning), beside the accepted
     candidates, which count once. The demonstrations come from an expert of the basic task;
     where the verdicts keep some (``rejudged_demos``) that outrun the policy's accepted
-    half, they pull it further than the half does. Winnow's addition; 1 by default."""
+    half, they might pull it further than the half does. Winnow's addition. Measured on the
+    ant at 8 with ``rejudged_demos`` (benchmarks/RESULTS.md, 3 seeds): 0.74 at episode 3
+    against 0.54, then down to 0.52 at episode 10 against 0.76, hence 1."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
