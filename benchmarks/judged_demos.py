@@ -31,7 +31,8 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.stored_run import open_run  # noqa: E402
 from trainer.episode_sets import JUDGED_DEMOS_FILE  # noqa: E402
 from trainer.experts import shipped_dir  # noqa: E402
-from trainer.types import Verdict  # noqa: E402
+from trainer.store import get_episode  # noqa: E402
+from trainer.types import EpisodeState, Verdict  # noqa: E402
 
 
 def main() -> None:
@@ -49,10 +50,15 @@ def main() -> None:
         try:
             places = set(worker.sets.demo_places(episode))
         except FileNotFoundError:
-            parser.error(
-                f"{folder}: episode {episode} has no {JUDGED_DEMOS_FILE}; was it run with "
-                "policy.judged_demos (policy.rejudged_demos after episode 1), and is it done?"
-            )
+            if episode == 1:
+                parser.error(f"{folder}: no {JUDGED_DEMOS_FILE}; was it run with judged_demos?")
+            print(f"| {folder} | {episode} | no {JUDGED_DEMOS_FILE} (not rejudged, or not run) |")
+            continue
+        with worker.factory.begin() as session:
+            state = get_episode(session, worker.run.id, episode).state
+        if state is not EpisodeState.SELECTED:
+            print(f"| {folder} | {episode} | not selected yet ({state.value}) |")
+            continue
         modes = json.loads((shipped_dir(worker.task) / "experts.json").read_text())["demo_modes"]
         demos = [t for t, _ in worker.sets.selected_of(0)]  # B_0, in the order of demo_modes
         shown = [t for t, _ in worker.sets.accepted_demos(episode)]

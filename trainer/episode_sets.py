@@ -56,7 +56,8 @@ class EpisodeSets:
         ``policy.judged_demos`` the demonstrations episode 1's verdicts accepted (with
         ``policy.rejudged_demos`` those are in ``B_{i-1}`` already, as the demonstrations its
         own verdicts accepted again). Each accepted demonstration counts
-        ``policy.judged_demo_weight`` times."""
+        ``policy.judged_demo_weight`` times (with ``rejudged_demos``, for each pooled episode
+        that accepted it)."""
         episodes = range(1) if index == 1 else recent(index, self.irl.selected_episodes)
         members = [member for j in episodes for member in self.selected_of(j)]
         extra = self.demo_weight - 1

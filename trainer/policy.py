@@ -82,7 +82,8 @@ class PolicySettings:
     """Put the demonstrations ``B_0`` in episode 1's batch for the same verdicts: the batch
     is the K candidates and ``B_0`` in a random order (so episode 1 asks for K + |B_0|
     verdicts), and the demonstrations the verdicts accept join the training set of every
-    later episode (put-back ones do not; rejected ones are D's negatives, with
+    later episode (with ``rejudged_demos`` only while later verdicts accept them again;
+    put-back ones do not; rejected ones are D's negatives, with
     ``irl.rejected_negatives``, only while episode 1 is in the pooled window). Episode 1's
     batch statistics (its rejection rate, which the epsilon stop reads, the candidates'
     mean target cost, the cost's correlation with ``c_tar``) cover the demonstrations too.
@@ -103,9 +104,14 @@ class PolicySettings:
     """With ``judged_demos``: each later episode's batch holds again the demonstrations the
     previous episode's verdicts accepted, in a random order among its K candidates, so they
     stay in the training set (through ``B_{i-1}``) only while the verdicts still prefer them
-    to the policy's samples; a rejected one leaves for good. Episode ``i`` asks for K
-    verdicts plus the demonstrations kept by episode ``i - 1``, and records their places in
-    its own ``judged_demos.json``. Where the first verdicts also accept demonstrations of
+    to the policy's samples; a rejected one leaves for good (with the default
+    ``irl.selected_episodes=1``: a pooled older ``B_j`` still holds it, as it holds every
+    member, and a put-back one stays for one episode). A demonstration accepted in several
+    pooled episodes counts once for each. Episode ``i`` asks for K verdicts plus the
+    demonstrations kept by episode ``i - 1``, and records their places in its own
+    ``judged_demos.json``; every batch's statistics (the rejection rate the epsilon stop
+    reads, the mean target cost, the cost's correlation) cover its demonstrations too.
+    Where the first verdicts also accept demonstrations of
     other modes (the ant's sideways runners beside its +y ones), a batch of policy samples
     that already run the target's way outranks them. Winnow's addition. Measured
     (benchmarks/RESULTS.md, "The demonstrations judged again in every episode", 3 seeds):
@@ -210,6 +216,8 @@ class PolicySettings:
             raise ValueError(
                 f"policy.judged_demo_weight must be at least 1, got {self.judged_demo_weight}"
             )
+        if self.judged_demo_weight > 1 and not self.judged_demos:
+            raise ValueError("policy.judged_demo_weight needs policy.judged_demos=true")
         if self.rejudged_demos and not self.judged_demos:
             raise ValueError("policy.rejudged_demos needs policy.judged_demos=true")
         if self.mirrored_candidates and not self.use_sde:

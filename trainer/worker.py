@@ -78,8 +78,9 @@ log = logging.getLogger(__name__)
 
 EXPLORATION_FILE = "exploration.npy"
 """An episode's gSDE exploration matrices, one per candidate in candidate order (not saved
-with ``policy.noiseless_candidates``, or for the batch that holds ``policy.judged_demos``,
-whose rows would not line up with the candidates)."""
+with ``policy.noiseless_candidates``, or for a batch that holds ``policy.judged_demos``
+(every batch, with ``policy.rejudged_demos``), whose rows would not line up with the
+candidates)."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(phase, done, total)``: ``phase`` like ``"episode 3: training"``."""

@@ -270,6 +270,7 @@ def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir)
     shown = [Trajectory.load(str(artifacts / batch[i].traj_path)) for i in places]
     assert sorted(t.target_cost for t in shown) == pytest.approx(kept)
     again = sorted(t.target_cost for t, _ in worker.sets.accepted_demos(2))
+    assert kept and again  # else the checks below hold for nothing
     assert set(np.round(again, 6)) <= set(np.round(kept, 6))
     b2 = sorted(t.target_cost for t, _ in worker.sets.selected_of(2))
     assert sorted(t.target_cost for t, _ in worker.sets.training(3)) == pytest.approx(b2)
@@ -288,6 +289,8 @@ def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir)
         _config().with_overrides(["policy.rejudged_demos=true"])
     with pytest.raises(ValueError, match="judged_demo_weight"):
         _config().with_overrides(["policy.judged_demos=true", "policy.judged_demo_weight=0"])
+    with pytest.raises(ValueError, match="judged_demo_weight needs"):
+        _config().with_overrides(["policy.judged_demo_weight=2"])
 
 
 class _Crash(Exception):
