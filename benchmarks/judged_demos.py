@@ -45,36 +45,40 @@ def main() -> None:
     columns = "demos accepted / of | their C_tar, mean (range) | their modes: count (mean C_tar)"
     print(f"| run | episode | {columns} | candidates accepted / of |")
     print("|---|---|---|---|---|---|")
-    for folder, episode in ((f, e) for f in args.run for e in args.episodes):
+    for folder in args.run:
         worker = open_run(parser, folder)
-        try:
-            places = set(worker.sets.demo_places(episode))
-        except FileNotFoundError:
-            if episode == 1:
-                parser.error(f"{folder}: no {JUDGED_DEMOS_FILE}; was it run with judged_demos?")
-            print(f"| {folder} | {episode} | no {JUDGED_DEMOS_FILE} (not rejudged, or not run) |")
-            continue
-        with worker.factory.begin() as session:
-            state = get_episode(session, worker.run.id, episode).state
-        if state is not EpisodeState.SELECTED:
-            print(f"| {folder} | {episode} | not selected yet ({state.value}) |")
-            continue
         modes = json.loads((shipped_dir(worker.task) / "experts.json").read_text())["demo_modes"]
         demos = [t for t, _ in worker.sets.selected_of(0)]  # B_0, in the order of demo_modes
-        shown = [t for t, _ in worker.sets.accepted_demos(episode)]
-        by_mode = defaultdict(list)
-        for t in shown:
-            k = next(k for k, d in enumerate(demos) if np.array_equal(d.actions, t.actions))
-            by_mode[modes[k]].append(t.target_cost)
-        verdicts = worker.sets.verdicts_of(episode)
-        accepted = sum(v is Verdict.ACCEPT for v in verdicts)
-        costs = np.array([t.target_cost for t in shown])
-        spread = f"{costs.mean():.0f} ({costs.min():.0f} to {costs.max():.0f})" if shown else "-"
-        tally = ", ".join(f"{m}: {len(c)} ({np.mean(c):.0f})" for m, c in sorted(by_mode.items()))
-        print(
-            f"| {folder} | {episode} | {len(shown)} / {len(places)} | {spread} | {tally} | "
-            f"{accepted - len(shown)} / {len(verdicts) - len(places)} |"
-        )
+        for episode in args.episodes:
+            print(_row(parser, folder, worker, episode, modes, demos))
+
+
+def _row(parser, folder, worker, episode, modes, demos) -> str:
+    """One table row: what episode ``episode``'s verdicts did with its demonstrations."""
+    try:
+        places = set(worker.sets.demo_places(episode))
+    except FileNotFoundError:
+        if episode == 1:
+            parser.error(f"{folder}: no {JUDGED_DEMOS_FILE}; was it run with judged_demos?")
+        return f"| {folder} | {episode} | no {JUDGED_DEMOS_FILE} (not rejudged, or not run) |"
+    with worker.factory.begin() as session:
+        state = get_episode(session, worker.run.id, episode).state
+    if state is not EpisodeState.SELECTED:
+        return f"| {folder} | {episode} | not selected yet ({state.value}) |"
+    shown = [t for t, _ in worker.sets.accepted_demos(episode)]
+    by_mode = defaultdict(list)
+    for t in shown:
+        k = next(k for k, d in enumerate(demos) if np.array_equal(d.actions, t.actions))
+        by_mode[modes[k]].append(t.target_cost)
+    verdicts = worker.sets.verdicts_of(episode)
+    accepted = sum(v is Verdict.ACCEPT for v in verdicts)
+    costs = np.array([t.target_cost for t in shown])
+    spread = f"{costs.mean():.0f} ({costs.min():.0f} to {costs.max():.0f})" if shown else "-"
+    tally = ", ".join(f"{m}: {len(c)} ({np.mean(c):.0f})" for m, c in sorted(by_mode.items()))
+    return (
+        f"| {folder} | {episode} | {len(shown)} / {len(places)} | {spread} | {tally} | "
+        f"{accepted - len(shown)} / {len(verdicts) - len(places)} |"
+    )
 
 
 if __name__ == "__main__":

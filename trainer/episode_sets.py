@@ -59,14 +59,22 @@ class EpisodeSets:
         ``policy.judged_demo_weight`` times (with ``rejudged_demos``, for each pooled episode
         that accepted it)."""
         episodes = range(1) if index == 1 else recent(index, self.irl.selected_episodes)
-        members = [member for j in episodes for member in self.selected_of(j)]
-        extra = self.demo_weight - 1
-        for j in episodes if self.judged_demos and extra else ():
-            if j == 1 or (j > 1 and self.rejudged_demos):
-                members += extra * self.accepted_demos(j)
+        members = []
+        for j in episodes:
+            chosen = [(c.index, self._load(c), r) for c, r in self._members(j)]
+            members += [(t, r) for _, t, r in chosen]
+            if self.demo_weight > 1 and self._holds_demos(j):
+                places = set(self.demo_places(j))
+                members += (self.demo_weight - 1) * [
+                    (t, r) for i, t, r in chosen if i in places and r is SelectionReason.ACCEPTED
+                ]
         if self.judged_demos and not self.rejudged_demos and index > 1 and 1 not in episodes:
             members += self.demo_weight * self.accepted_demos()
         return members
+
+    def _holds_demos(self, index: int) -> bool:
+        """Whether episode ``index``'s batch held demonstrations."""
+        return self.judged_demos and (index == 1 or (index > 1 and self.rejudged_demos))
 
     def demo_places(self, index: int = 1) -> list[int]:
         """The places in episode ``index``'s batch that hold demonstrations
@@ -78,14 +86,19 @@ class EpisodeSets:
         """The demonstrations that episode ``index``'s verdicts accepted
         (``policy.judged_demos``), by the places its batch recorded for them."""
         places = set(self.demo_places(index))
-        with self.factory.begin() as session:
-            episode = get_episode(session, self.run_id, index)
-            members = selected_candidates(session, episode.id)
         return [
-            (Trajectory.load(str(self.artifacts / c.traj_path)), r)
-            for c, r in members
+            (self._load(c), r)
+            for c, r in self._members(index)
             if c.index in places and r is SelectionReason.ACCEPTED
         ]
+
+    def _members(self, index: int) -> list[tuple[CandidateRecord, SelectionReason]]:
+        """Episode ``index``'s selected candidates as stored (nothing loaded)."""
+        with self.factory.begin() as session:
+            return selected_candidates(session, get_episode(session, self.run_id, index).id)
+
+    def _load(self, candidate: CandidateRecord) -> Trajectory:
+        return Trajectory.load(str(self.artifacts / candidate.traj_path))
 
     def rejected(self, index: int) -> list[Trajectory]:
         """The rejected candidates (by their verdicts, not put back) of the episodes whose
@@ -141,14 +154,12 @@ class EpisodeSets:
 
     def selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """Episode ``index``'s selected set (``B_0``, the demonstrations, for 0)."""
-        with self.factory.begin() as session:
-            episode = get_episode(session, self.run_id, index)
-        return self.selected(episode)
+        return [(self._load(c), r) for c, r in self._members(index)]
 
     def selected(self, episode: EpisodeRecord) -> list[tuple[Trajectory, SelectionReason]]:
         with self.factory.begin() as session:
             members = selected_candidates(session, episode.id)
-        return [(Trajectory.load(str(self.artifacts / c.traj_path)), r) for c, r in members]
+        return [(self._load(c), r) for c, r in members]
 
 
 def recent(index: int, n: int) -> range:

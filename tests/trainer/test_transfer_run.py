@@ -285,6 +285,11 @@ def test_rejudged_demos_return_while_the_verdicts_accept_them(factory, data_dir)
     )  # each demo episode 2 accepted counts 4 times in episode 3's training set
     got = sorted(t.target_cost for t, _ in heavy.training(3))
     assert got == pytest.approx(sorted(b2 + 3 * again))
+    weighted = resume_or_create(
+        factory, config.with_overrides(["policy.judged_demo_weight=4"]), data_dir
+    )  # the worker hands the run's weight to its sets, as built by hand above
+    sets = TransferWorker(factory, weighted.id, _labeler(factory), data_dir=data_dir).sets
+    assert (sets.demo_weight, sets.rejudged_demos, sets.judged_demos) == (4, True, True)
     with pytest.raises(ValueError, match="rejudged_demos needs"):
         _config().with_overrides(["policy.rejudged_demos=true"])
     with pytest.raises(ValueError, match="judged_demo_weight"):
