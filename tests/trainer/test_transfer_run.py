@@ -407,9 +407,12 @@ def test_killed_cli_run_resumes(data_dir):
     env = {**os.environ, "MUJOCO_GL": "osmesa"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = data_dir / "winnow.db"
-    deadline = time.monotonic() + 120
+    # A generous bound: on a loaded 2-core machine the smoke episode can take minutes, and
+    # the loop also stops as soon as the process exits on its own.
+    deadline = time.monotonic() + 600
     try:
         while time.monotonic() < deadline:
+            exited = proc.poll() is not None
             if db.exists():
                 try:
                     with sqlite3.connect(db) as conn:
@@ -421,13 +424,15 @@ def test_killed_cli_run_resumes(data_dir):
                     row = (0,)
                 if row[0]:
                     break
+            if exited:
+                pytest.fail(f"winnow train exited with {proc.returncode} before episode 1")
             time.sleep(0.05)
         else:
             pytest.fail("episode 1 never completed")
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     with sqlite3.connect(db) as conn:
         assert conn.execute("select count(*) from runs").fetchone()[0] == 1
