@@ -5,7 +5,8 @@ rollouts, so a few rollouts that end on the ant's back (the torso's up axis poin
 horizon) pull it down as much as a slower gait does. This script rolls out the policy
 checkpointed after each ``--episodes`` episode of each ``--run`` (and the shipped oracle, for
 comparison) ``--rollouts`` times from a fixed seed, and prints per row the score, the number of
-rollouts that end upside down, and the score, mean ``v_y`` and mean ``|v_x|`` of the others;
+rollouts that end upside down, and the score, mean ``v_y`` and net sideways drift (the
+absolute value of each rollout's mean ``v_x``) of the others;
 then the same for the shipped oracle and for the ``--experts`` mode experts (the +y one by
 default, whose noisy rollouts are ``B_0``'s +y demonstrations).
 
@@ -28,7 +29,7 @@ from benchmarks.stored_run import learner_after, open_run  # noqa: E402
 from trainer.experts import load_experts, load_oracle  # noqa: E402
 from trainer.report import shipped_references  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.tasks.ant import VX, VY  # noqa: E402
+from trainer.tasks.ant import DIRECTIONS, VX, VY  # noqa: E402
 from trainer.types import Trajectory  # noqa: E402
 
 
@@ -68,19 +69,22 @@ def main() -> None:
     args = parser.parse_args()
     if args.rollouts < 1:
         parser.error("--rollouts must be at least 1")
-    if any(not 0 <= k < 4 for k in args.experts):
-        parser.error("--experts takes mode numbers 0-3 (+x, +y, -x, -y)")
+    if any(not 0 <= k < len(DIRECTIONS) for k in args.experts):
+        parser.error(f"--experts takes mode numbers 0-{len(DIRECTIONS) - 1} (+x, +y, -x, -y)")
+    workers = []
+    for folder in args.run:  # every folder checked before minutes of rollouts
+        worker = open_run(parser, folder)
+        if worker.task.name != "ant-direction":
+            parser.error(f"{folder} is a run of {worker.task.name}, not ant-direction")
+        workers.append((folder, worker))
+    task = workers[0][1].task
+    score = shipped_references(task).score
     print(
         "| policy | score | upside down at the end | score of the others | "
-        "their mean v_y (m/s) | their mean abs(v_x) (m/s) |"
+        "their mean v_y (m/s) | their abs(mean v_x) (m/s) |"
     )
     print("|---|---|---|---|---|---|")
-    for folder in args.run:
-        worker = open_run(parser, folder, one_thread=False)
-        task = worker.task
-        if task.name != "ant-direction":
-            parser.error(f"{folder} is a run of {task.name}, not ant-direction")
-        score = shipped_references(task).score
+    for folder, worker in workers:
         for k in args.episodes:
             learner = learner_after(parser, worker, k)
             act = sb3_actor(learner.model.policy, deterministic=True)
@@ -92,7 +96,7 @@ def main() -> None:
     for label, model in references:
         act = sb3_actor(model.policy, deterministic=True)
         trajs = rollout(task, act, args.rollouts, np.random.default_rng(0))
-        print(row(label, trajs, shipped_references(task).score), flush=True)
+        print(row(label, trajs, score), flush=True)
 
 
 if __name__ == "__main__":

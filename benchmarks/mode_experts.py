@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 from trainer.experts import load_experts, load_oracle  # noqa: E402
 from trainer.report import shipped_references  # noqa: E402
 from trainer.rollout import rollout, sb3_actor  # noqa: E402
-from trainer.tasks import all_tasks, get_task  # noqa: E402
+from trainer.tasks import all_tasks, get_task, require_transfer  # noqa: E402
 
 
 def main() -> None:
@@ -35,8 +35,12 @@ def main() -> None:
     if args.rollouts < 1:
         parser.error("--rollouts must be at least 1")
     try:
-        tasks = [get_task(n) for n in args.tasks] if args.tasks else all_tasks(transfer_only=True)
-    except KeyError as exc:
+        tasks = (
+            [require_transfer(get_task(n)) for n in args.tasks]
+            if args.tasks
+            else all_tasks(transfer_only=True)
+        )
+    except (KeyError, ValueError) as exc:
         parser.error(exc.args[0])
     import torch
 
@@ -46,6 +50,9 @@ def main() -> None:
     for task in tasks:
         references = shipped_references(task)
         if references is None:
+            print(
+                f"| {task.name} | no shipped experts (run `winnow demos --task {task.name}`) | | |"
+            )
             continue
         policies = [(f"mode expert {k}", m) for k, m in enumerate(load_experts(task))]
         for label, model in [*policies, ("the oracle", load_oracle(task))]:

@@ -386,7 +386,7 @@ def test_interrupted_run_resumes_from_last_completed_episode(factory, data_dir):
         assert len(after) == 8 and all(after[c] == v for c, v in given.items())
 
 
-def test_killed_cli_run_resumes(data_dir):
+def test_killed_cli_run_resumes(data_dir, tmp_path):
     """kill -9 of `winnow train` after episode 1, then the same command finishes the run."""
     cmd = [
         sys.executable,
@@ -405,7 +405,9 @@ def test_killed_cli_run_resumes(data_dir):
         "5",
     ]
     env = {**os.environ, "MUJOCO_GL": "osmesa"}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    errors = tmp_path / "first-run.stderr"
+    with errors.open("w") as stderr:
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=stderr)
     db = data_dir / "winnow.db"
     # A generous bound: on a loaded 2-core machine the smoke episode can take minutes, and
     # the loop also stops as soon as the process exits on its own.
@@ -425,7 +427,10 @@ def test_killed_cli_run_resumes(data_dir):
                 if row[0]:
                     break
             if exited:
-                pytest.fail(f"winnow train exited with {proc.returncode} before episode 1")
+                pytest.fail(
+                    f"winnow train exited with {proc.returncode} before episode 1: "
+                    f"{errors.read_text()[-2000:]}"
+                )
             time.sleep(0.05)
         else:
             pytest.fail("episode 1 never completed")
