@@ -14,9 +14,12 @@ PNG plot in ``benchmarks/figures/``.
   PPO after behaviour cloning on ``B_0`` (BC pretrain, then fine-tune), same PPO settings and
   code path as the oracle (``trainer.experts.train_ppo``), against Winnow's transfer (from the
   ``transfer`` figure's runs) per environment step. The default budget is the oracle's steps;
-  where the oracle starts from a mode expert (halfcheetah), pass ``--steps``. MAML is left
-  out: it needs a distribution of training tasks to meta-learn from, and the paper's tasks
-  come with one basic task each.
+  where the oracle starts from a mode expert (halfcheetah), pass ``--steps``. With
+  ``--learner-baseline``, a third: BC on ``B_0`` then PPO on the true cost with Winnow's own
+  learner settings for the task (its exploration noise and PPO hyper-parameters, the default
+  budget's BC epochs), which tells the true cost's worth apart from the oracle's settings'.
+  MAML is left out: it needs a distribution of training tasks to meta-learn from, and the
+  paper's tasks come with one basic task each.
 * ``sloppy``: transfer with the B-Pref teachers (mistake 0.1, skip 0.1, a noisier
   temperature, myopic 0.9) next to the perfect emulator.
 * ``imitation``: distribution learning, the paper's first experiment, on the basic tasks of
@@ -135,13 +138,19 @@ def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
 
     torch.set_num_threads(1)
     task = get_task(task_name)
-    init = None
-    if method == "bc-finetune":
+    init = learner = None
+    epochs = 100
+    if method == "bc-finetune-learner":
+        from trainer.config import TransferConfig
+
+        config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
+        learner, epochs = config.policy, config.budget_settings.bc_epochs
+    if method in ("bc-finetune", "bc-finetune-learner"):
         demos = pairs(load_demos(shipped_dir(task) / "demos.npz"))
         rng = np.random.default_rng(seed)
 
         def init(model):
-            return pretrain_bc(model, demos, epochs=100, rng=rng)
+            return pretrain_bc(model, demos, epochs=epochs, rng=rng)
 
     t0 = time.perf_counter()
     _, curve = train_ppo(
@@ -151,6 +160,7 @@ def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
         total_timesteps=steps,
         eval_every=max(steps // 20, 1000),
         init=init,
+        learner=learner,
     )
     return {
         "task": task_name,
@@ -169,7 +179,8 @@ def baselines(args: argparse.Namespace) -> None:
     for task_name in args.tasks:
         task = get_task(task_name)
         steps = args.steps or task.expert_ppo.oracle_timesteps
-        jobs = [(m, s) for m in ("random-init", "bc-finetune") for s in args.seeds]
+        methods = ["random-init", "bc-finetune"] + ["bc-finetune-learner"] * args.learner_baseline
+        jobs = [(m, s) for m in methods for s in args.seeds]
         one = functools.partial(cached_run, _baseline, task_name, steps, out)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
@@ -185,6 +196,8 @@ def baselines(args: argparse.Namespace) -> None:
         steps += f" --out {args.out}"
     if args.transfer_out != TRANSFER_OUT:
         steps += f" --transfer-out {args.transfer_out}"
+    if args.learner_baseline:
+        steps += " --learner-baseline"
     print(f"    python benchmarks/paper.py baselines --tasks {tasks} --seeds {seeds}{steps}")
     print()
     print("\n\n".join(sections))
@@ -214,8 +227,14 @@ def baselines_section(
         "",
         f"Each baseline: SB3 PPO with the oracle's settings, {steps} environment steps, "
         f"{seeds} seeds, evaluated (deterministic, 10 rollouts) every {max(steps // 20, 1000)} "
-        "steps. BC: 100 epochs of behaviour cloning of the policy mean on `B_0` first. "
-        "Transfer score 1 = oracle, 0 = basic expert.",
+        "steps. BC: 100 epochs of behaviour cloning of the policy mean on `B_0` first"
+        + (
+            " (with Winnow's learner settings: its PPO, exploration and environment, and the "
+            "`default` budget's BC epochs, as Winnow's episode 1)"
+            if any(r["method"] == "bc-finetune-learner" for r in runs)
+            else ""
+        )
+        + ". Transfer score 1 = oracle, 0 = basic expert.",
         "",
         "| method | uses | final target cost | best score | steps to score >= 0.9 |",
         "|---|---|---|---|---|",
@@ -223,7 +242,10 @@ def baselines_section(
     for method, colour, label in (
         ("random-init", "C2", "PPO from random init on c_tar"),
         ("bc-finetune", "C1", "BC on B_0, then PPO on c_tar"),
+        ("bc-finetune-learner", "C4", "BC on B_0, then PPO on c_tar, Winnow's learner settings"),
     ):
+        if not any(r["method"] == method for r in runs):
+            continue
         x, costs = _curves(runs, method)
         mean, std = costs.mean(0), costs.std(0)
         ax.plot(x, -mean, color=colour, label=f"{label} ({seeds} seeds)")
@@ -614,6 +636,12 @@ def main() -> None:
     fig = sub.add_parser("baselines", parents=[common])
     fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
     fig.add_argument("--steps", type=int, help="PPO steps per run (default: the oracle's)")
+    fig.add_argument(
+        "--learner-baseline",
+        action="store_true",
+        help="also BC on B_0 (the default budget's epochs) then PPO on c_tar with Winnow's "
+        "learner settings for the task, in place of the oracle's",
+    )
     fig = sub.add_parser("imitation", parents=[common])
     fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
     fig.add_argument("--steps", type=int, help="environment steps (default: the experts')")

@@ -19,7 +19,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
-from trainer.policy import new_ppo
+from trainer.policy import PolicySettings, make_ppo, new_ppo
 from trainer.rollout import ActFn, rollout, sb3_actor
 from trainer.tasks import CostFn, CostReward, Task
 from trainer.types import Trajectory
@@ -51,17 +51,28 @@ def train_ppo(
     eval_episodes: int = 10,
     progress: bool = False,
     init: Callable[[PPO], object] | None = None,
+    learner: PolicySettings | None = None,
 ) -> tuple[PPO, list[CurvePoint]]:
     """Train SB3 PPO on reward ``-cost`` and record its learning curve on that cost.
 
     ``init`` runs on the fresh model before training (e.g. behaviour cloning on ``B_0``, for
     the BC-pretrain-then-fine-tune baseline); the curve then starts with its cost at step 0,
-    and that starting policy is returned if no later evaluation beats it.
+    and that starting policy is returned if no later evaluation beats it. With ``learner``
+    (Winnow's policy settings for the task), PPO is built as Winnow's learner is
+    (``make_ppo``: its exploration, fixed or learned std, hyper-parameters, and the task's
+    environment without the experts' early termination) instead of with the experts'
+    settings; ``total_timesteps`` must then be given.
     """
-    cfg = task.expert_ppo
-    make_env = task.expert_env or task.make_env
-    env = make_vec_env(lambda: CostReward(make_env(), cost), n_envs=cfg.n_envs, seed=seed)
-    model = new_ppo(env, cfg, seed=seed, ent_coef=cfg.ent_coef)
+    if learner is None:
+        cfg = task.expert_ppo
+        make_env = task.expert_env or task.make_env
+        env = make_vec_env(lambda: CostReward(make_env(), cost), n_envs=cfg.n_envs, seed=seed)
+        model = new_ppo(env, cfg, seed=seed, ent_coef=cfg.ent_coef)
+    else:
+        if total_timesteps is None:
+            raise ValueError("train_ppo with learner settings needs total_timesteps")
+        model = make_ppo(task, learner, seed=seed, cost=cost)
+        env = model.get_env()
     curve: list[CurvePoint] = []
     rng = np.random.default_rng(seed + 10_000)
     best: list = [np.inf, None]
@@ -82,7 +93,7 @@ def train_ppo(
             return True
 
     model.learn(
-        total_timesteps=total_timesteps or cfg.total_timesteps,
+        total_timesteps=total_timesteps or task.expert_ppo.total_timesteps,
         callback=_Curve(),
         progress_bar=progress,
     )

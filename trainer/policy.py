@@ -28,7 +28,7 @@ from trainer.irl import (
     policy_reward,
     train_discriminator,
 )
-from trainer.tasks import Task
+from trainer.tasks import CostFn, CostReward, Task
 
 
 @dataclass(frozen=True)
@@ -232,9 +232,11 @@ def candidate_log_std(settings: PolicySettings, episode: int) -> float | None:
     return settings.candidate_log_std if episode >= settings.candidate_log_std_from else None
 
 
-def make_ppo(task: Task, settings: PolicySettings, *, seed: int) -> PPO:
-    """A PPO learner on the task's environment (reward 0: the callback supplies it)."""
-    env = make_vec_env(task.make_env, n_envs=settings.n_envs, seed=seed)
+def make_ppo(task: Task, settings: PolicySettings, *, seed: int, cost: CostFn | None = None) -> PPO:
+    """A PPO learner on the task's environment (reward 0: the callback supplies it; or, with
+    ``cost``, reward ``-cost`` from the environment, for the baselines on a known cost)."""
+    make_env = task.make_env if cost is None else (lambda: CostReward(task.make_env(), cost))
+    env = make_vec_env(make_env, n_envs=settings.n_envs, seed=seed)
     model = new_ppo(
         env,
         settings,

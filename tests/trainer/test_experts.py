@@ -103,3 +103,33 @@ def test_demos_carry_the_task_s_own_action_noise(tmp_path):
     noise = np.concatenate(noise)
     assert len(noise) > 100
     assert noise.std() == pytest.approx(0.05, rel=0.2)
+
+
+def test_ppo_on_a_known_cost_with_the_learner_s_settings():
+    """``train_ppo(learner=...)``: PPO built as Winnow's learner is (its fixed std, its
+    environments, no early termination) and trained on reward ``-cost``; without a step
+    count it refuses."""
+    import numpy as np
+
+    from trainer.config import TransferConfig
+    from trainer.experts import train_ppo
+
+    task = get_task("mountaincar-two-peaks")
+    config = TransferConfig.for_task(task.name, budget="smoke")
+    policy = dataclasses.replace(config.policy, n_envs=2, n_steps=64, batch_size=64)
+    with pytest.raises(ValueError, match="needs total_timesteps"):
+        train_ppo(task, task.target_cost, seed=0, learner=policy)
+    model, curve = train_ppo(
+        task, task.target_cost, seed=0, total_timesteps=128, eval_every=64, learner=policy
+    )
+    assert model.n_envs == 2 and model.num_timesteps == 128
+    assert not model.policy.log_std.requires_grad  # the learner's std is fixed
+    assert np.allclose(model.policy.log_std.detach().numpy(), policy.log_std_init)
+    assert [p.steps for p in curve] == [64, 128]
+    # The environment pays -c_tar: one step's reward is minus the task's cost of that step.
+    env = model.get_env()
+    obs = env.reset()
+    action = np.zeros((2, *env.action_space.shape), dtype=np.float32)
+    _, reward, _, _ = env.step(action)
+    expected = [-task.target_cost(obs[i : i + 1], action[i : i + 1])[0] for i in range(2)]
+    assert np.allclose(reward, expected, atol=1e-5)
