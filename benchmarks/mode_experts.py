@@ -4,8 +4,8 @@
 exactly one of those experts (say the one whose mode is nearest the target) scores what that
 expert's deterministic policy scores on ``c_tar``; the bar (0.9) then asks for more than
 imitation wherever the best mode expert scores less. This prints, per task, each mode
-expert's and the oracle's mean target cost over ``--rollouts`` deterministic rollouts (a fixed
-seed), with its transfer score against the references in ``experts.json``.
+expert's and the oracle's mean target cost over ``--rollouts`` deterministic rollouts (from
+``--seed``), with its transfer score against the references in ``experts.json``.
 
     python benchmarks/mode_experts.py --tasks ant-direction halfcheetah-backward --rollouts 50
 """
@@ -31,6 +31,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", help="task names (default: every shipped task)")
     parser.add_argument("--rollouts", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0, help="seeds the rollouts' resets")
     args = parser.parse_args()
     if args.rollouts < 1:
         parser.error("--rollouts must be at least 1")
@@ -57,9 +58,8 @@ def main() -> None:
         policies = [(f"mode expert {k}", m) for k, m in enumerate(load_experts(task))]
         for label, model in [*policies, ("the oracle", load_oracle(task))]:
             act = sb3_actor(model.policy, deterministic=True)
-            costs = [
-                t.target_cost for t in rollout(task, act, args.rollouts, np.random.default_rng(0))
-            ]
+            trajs = rollout(task, act, args.rollouts, np.random.default_rng(args.seed))
+            costs = [t.target_cost for t in trajs]
             mean = float(np.mean(costs))
             print(
                 f"| {task.name} | {label} | {mean:.2f} +- {np.std(costs):.2f} | "

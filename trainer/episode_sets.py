@@ -14,7 +14,6 @@ from sqlalchemy.orm import Session, sessionmaker
 from trainer.irl import IRLSettings
 from trainer.store import (
     CandidateRecord,
-    EpisodeRecord,
     effective_verdicts,
     get_episode,
     list_candidates,
@@ -155,11 +154,6 @@ class EpisodeSets:
     def selected_of(self, index: int) -> list[tuple[Trajectory, SelectionReason]]:
         """Episode ``index``'s selected set (``B_0``, the demonstrations, for 0)."""
         return [(self._load(c), r) for c, r in self._members(index)]
-
-    def selected(self, episode: EpisodeRecord) -> list[tuple[Trajectory, SelectionReason]]:
-        with self.factory.begin() as session:
-            members = selected_candidates(session, episode.id)
-        return [(self._load(c), r) for c, r in members]
 
 
 def recent(index: int, n: int) -> range:

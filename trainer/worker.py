@@ -188,7 +188,7 @@ class TransferWorker:
         elif last.index == 0:
             learner = Learner.fresh(
                 self.task,
-                [t for t, _ in self.sets.selected(last)],
+                [t for t, _ in self.sets.selected_of(last.index)],
                 policy=self.config.policy,
                 irl=self.config.irl,
                 bc_epochs=budget.bc_epochs,
