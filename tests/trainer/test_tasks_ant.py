@@ -32,7 +32,7 @@ def task():
 def test_registered(task):
     assert NAME in [t.name for t in all_tasks(transfer_only=True)]
     assert task.horizon * task.dt == pytest.approx(15.0)
-    assert len(task.mode_costs) == 4 and task.oracle_mode == 1
+    assert len(task.mode_costs) == 4 and task.oracle_mode is None
 
 
 def test_costs_in_closed_form(task):
@@ -52,17 +52,13 @@ def test_costs_in_closed_form(task):
     forward = task.hidden_cost(*_arrays(0.0, 2.5))
     assert (forward < still).all() and (forward < sideways).all()
     np.testing.assert_allclose(still, sideways, atol=1e-6)
-    # Each mode's cost is c_b - v . u_k: it prefers its own direction, and is c_b less the
-    # speed along it; the +y mode's is c_tar itself (its expert is the oracle).
+    # Each mode's cost prefers its own direction; c_tar prefers the +y mode's.
     for k, cost in enumerate(task.mode_costs):
         own = cost(*_arrays(*(2 * DIRECTIONS[k])))
         for j in range(4):
             if j != k:
                 assert (own < cost(*_arrays(*(2 * DIRECTIONS[j])))).all()
-        np.testing.assert_allclose(own, task.basic_cost(*_arrays(*(2 * DIRECTIONS[k]))) - 2.0)
-    for vx, vy in rng.normal(0, 2, (20, 2)):
-        arrays = _arrays(vx, vy, 0.7)
-        np.testing.assert_allclose(task.mode_costs[1](*arrays), task.target_cost(*arrays))
+        np.testing.assert_allclose(own, task.basic_cost(*_arrays(*(2 * DIRECTIONS[k]))))
     by_direction = [task.target_cost(*_arrays(*(2 * u))) for u in DIRECTIONS]
     assert all((by_direction[1] < c).all() for k, c in enumerate(by_direction) if k != 1)
 

@@ -1,15 +1,9 @@
 """Ant that moves fast in any planar direction, transferred to moving fast along ``+y``.
 
 Basic task: move fast, whichever way, ``c_b = -|v_xy| - healthy + 0.1 |a|^2``. Its modes are
-the four axis directions ``u_k`` (``+x, +y, -x, -y``), mode cost ``c_b - v . u_k``: fast, and
-along ``u_k``. Target task: the basic task, and along ``+y``: ``c_tar = c_b - v_y``, so the
+the four axis directions ``u_k`` (``+x, +y, -x, -y``), mode cost ``-v . u_k - healthy +
+0.1 |a|^2``. Target task: the basic task, and along ``+y``: ``c_tar = c_b - v_y``, so the
 emulator's hidden cost is ``c_h = c_tar - c_b = -v_y``: the further along ``+y``, the better.
-The ``+y`` mode's cost is ``c_tar`` itself, so its expert is the oracle (``oracle_mode``), as
-the mountain car's right-peak expert and HalfCheetah's backward one are at the oracle's level.
-Until the 28th session the mode cost was ``-v . u_k - healthy + 0.1 |a|^2``: the ``+y`` expert
-trained on it (1.6M steps) scored 0.85 against the oracle on ``c_tar``, and Winnow, which
-imitates what the verdicts select, reached 0.77 (benchmarks/RESULTS.md, "What the unmet tasks
-lack").
 
 The first version had ``c_tar = -v_y - healthy + 0.1 |a|^2`` (the ``+y`` mode's cost), whose
 ``c_h = |v_xy| - v_y`` is zero for an ant that stands still just as for one running along
@@ -98,8 +92,16 @@ def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def _mode_cost(k: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``c_b - v . u_k``: fast, and along ``u_k`` (the ``+y`` mode's is ``c_tar`` itself)."""
-    return basic_cost(obs, actions) - _velocity(obs) @ DIRECTIONS[k]
+    """``-v . u_k - healthy + 0.1 |a|^2``.
+
+    The +y expert trained on it scores 0.85 against the oracle. Mode costs ``c_b - v . u_k``
+    (the ``+y`` one is ``c_tar``, so its expert is the oracle) were tried at commit 728c7de:
+    transfer 0.81 +- 0.20 at episode 10 against 0.77 +- 0.06 (6 seeds), and 1.11 +- 0.14 with
+    ``policy.learning_rate_decay=0.9``; but their sideways experts (800,000 steps) were slow,
+    and their demonstrations do not hold all four directions (benchmarks/RESULTS.md, "Ant: the
+    +y demonstrations from the oracle").
+    """
+    return -_velocity(obs) @ DIRECTIONS[k] + _rest(obs, actions)
 
 
 MODE_COSTS = tuple(functools.partial(_mode_cost, k) for k in range(len(DIRECTIONS)))
@@ -128,7 +130,6 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=MODE_COSTS,
         demo_mode=drift_direction,
-        oracle_mode=1,
         expert_env=functools.partial(make_env, terminate=True),
         # Importing trainer.render picks the GL backend before mujoco is imported.
         renderer="trainer.render.presets:ant",
