@@ -1,9 +1,16 @@
 """Ant that moves fast in any planar direction, transferred to moving fast along ``+y``.
 
 Basic task: move fast, whichever way, ``c_b = -|v_xy| - healthy + 0.1 |a|^2``. Its modes are
-the four axis directions ``u_k`` (``+x, +y, -x, -y``), mode cost ``-v . u_k - healthy +
-0.1 |a|^2``. Target task: the basic task, and along ``+y``: ``c_tar = c_b - v_y``, so the
+the four axis directions ``u_k`` (``+x, +y, -x, -y``), mode cost ``c_b - v . u_k``: fast, and
+along ``u_k``. Target task: the basic task, and along ``+y``: ``c_tar = c_b - v_y``, so the
 emulator's hidden cost is ``c_h = c_tar - c_b = -v_y``: the further along ``+y``, the better.
+The ``+y`` mode's cost is ``c_tar`` itself, so its expert is the oracle (``oracle_mode``), as
+the mountain car's right-peak expert and HalfCheetah's backward one are at the oracle's level.
+Every mode expert trains for the oracle's 1.6M steps. Until the 29th session the mode cost was
+``-v . u_k - healthy + 0.1 |a|^2`` (800,000 steps for the sideways experts): the ``+y`` expert
+trained on it (1.6M steps) scored 0.85 against the oracle on ``c_tar``, and Winnow, which
+imitates what the verdicts select, reached 0.77 (benchmarks/RESULTS.md, "What the unmet tasks
+lack").
 
 The first version had ``c_tar = -v_y - healthy + 0.1 |a|^2`` (the ``+y`` mode's cost), whose
 ``c_h = |v_xy| - v_y`` is zero for an ant that stands still just as for one running along
@@ -92,16 +99,8 @@ def target_cost(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def _mode_cost(k: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """``-v . u_k - healthy + 0.1 |a|^2``.
-
-    The +y expert trained on it scores 0.85 against the oracle. Mode costs ``c_b - v . u_k``
-    (the ``+y`` one is ``c_tar``, so its expert is the oracle) were tried at commit 728c7de:
-    transfer 0.81 +- 0.20 at episode 10 against 0.77 +- 0.06 (6 seeds), and 1.11 +- 0.14 with
-    ``policy.learning_rate_decay=0.9``; but their sideways experts (800,000 steps) were slow,
-    and their demonstrations do not hold all four directions (benchmarks/RESULTS.md, "Ant: the
-    +y demonstrations from the oracle").
-    """
-    return -_velocity(obs) @ DIRECTIONS[k] + _rest(obs, actions)
+    """``c_b - v . u_k``: fast, and along ``u_k`` (the ``+y`` mode's is ``c_tar`` itself)."""
+    return basic_cost(obs, actions) - _velocity(obs) @ DIRECTIONS[k]
 
 
 MODE_COSTS = tuple(functools.partial(_mode_cost, k) for k in range(len(DIRECTIONS)))
@@ -130,20 +129,24 @@ TASK = register(
         target_cost=target_cost,
         mode_costs=MODE_COSTS,
         demo_mode=drift_direction,
+        oracle_mode=1,
         expert_env=functools.partial(make_env, terminate=True),
         # Importing trainer.render picks the GL backend before mujoco is imported.
         renderer="trainer.render.presets:ant",
         # C_h = -sum v_y (benchmarks/ant_mix.py, batches of 50 rollouts at the demos' noise):
-        # at T = 100 the basic expert's +y rollouts are accepted with p 0.48 on average, the
-        # other directions' with 0.00-0.01, so episode 1 keeps the +y runners; a batch of the
-        # noisy oracle is accepted with p 0.19 (its speed varies), so the half-rejected cap
-        # binds and the epsilon stop does not trigger (T = 200: 0.39, and 0.02-0.09 for the
-        # other directions).
+        # at T = 100 the basic expert's +y rollouts (the oracle's) are accepted with p 0.24 on
+        # average, the other directions' with 0.00, so episode 1 keeps the +y runners; a batch
+        # of the noisy oracle alone is accepted with p 0.19 (its speed varies), so the
+        # half-rejected cap binds and the epsilon stop does not trigger (T = 200: 0.39, and
+        # 0.00-0.04 for the other directions). With the experts before the mode costs
+        # c_b - v . u_k the +y rollouts were accepted with p 0.48.
         emulator_temperature=100.0,
         # Demos and learner at action noise 0.15 with plain Gaussian exploration, not the
         # default 0.3 and gSDE: at 0.3 two of the five +y demos stalled (0.17 and 0.22 m/s)
-        # and 17 of the 20 moved within 45 degrees of their mode; at 0.15 all 20 do and the
-        # +y ones run 1.24-1.76 m/s. Score at
+        # and 17 of the 20 moved within 45 degrees of their mode; at 0.15 all 20 do (the
+        # +y ones ran 1.24-1.76 m/s with the earlier experts, 0.14-2.08 with these). The
+        # scores from here to the judged demonstrations were measured with the earlier
+        # experts (mode cost -v . u_k - healthy + 0.1 |a|^2, 800,000 steps). Score at
         # episode 10 (benchmarks/RESULTS.md, "Ant: demos and learner at noise 0.15"):
         # 0.39 +- 0.20 on 6 seeds, against -0.08 +- 0.08 (3 seeds) for gSDE on the
         # noise-0.3 demos (-0.28 for gSDE on these demos, 1 seed); with the rejected
@@ -160,6 +163,11 @@ TASK = register(
         # run sideways, and those stay in every training set. 6 seeds: 0.77 +- 0.06 at
         # episode 10 against 0.69 +- 0.06, five seeds higher (+0.05 to +0.12), one level
         # ("HalfCheetah and the ant: the demonstrations judged in episode 1").
+        # With these experts (mode costs c_b - v . u_k, so the +y demonstrations come from the
+        # oracle) and PPO's learning rate x 0.9 per episode: 0.97 +- 0.19 at episode 10 on 6
+        # seeds, the mean at least 0.9 from episode 9 ("Ant: every mode expert at the
+        # oracle's 1,600,000 steps, merged"). The decay alone, on the earlier experts, ended
+        # at 0.79 +- 0.05; the oracle's demonstrations alone at 0.81 +- 0.20 (728c7de's).
         demo_noise_std=NOISE_STD,
         learner_overrides=(
             *gaussian_exploration(NOISE_STD),
@@ -167,11 +175,15 @@ TASK = register(
             "policy.candidate_log_std=-2.2",
             "policy.candidate_log_std_from=2",
             "policy.judged_demos=true",
+            "policy.learning_rate_decay=0.9",
         ),
         # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
         # evaluations while the other core was busy). The oracle gets twice a mode expert's
         # budget (it was still improving at 1.6M). See benchmarks/RESULTS.md, "Ant task".
-        expert_ppo=PPOSettings(total_timesteps=800_000, oracle_timesteps=1_600_000),
+        # Every mode expert gets the oracle's 1.6M steps (the +y one is the oracle): at 800k
+        # on c_b - v . u_k the sideways ones ran 0.35-0.46 m/s along their mode (commit
+        # 728c7de; benchmarks/RESULTS.md, "Ant: the +y demonstrations from the oracle").
+        expert_ppo=PPOSettings(total_timesteps=1_600_000, oracle_timesteps=1_600_000),
     )
 )
