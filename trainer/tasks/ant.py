@@ -177,12 +177,12 @@ TASK = register(
             "policy.judged_demos=true",
             "policy.learning_rate_decay=0.9",
         ),
-        # Sized to about an hour of one CPU core for 3 experts, the oracle and the demos:
         # PPO ran at 1500 steps/s on Ant (a 20k-step run, one thread; about 1000 with the
-        # evaluations while the other core was busy). The oracle gets twice a mode expert's
-        # budget (it was still improving at 1.6M). See benchmarks/RESULTS.md, "Ant task".
-        # Every mode expert gets the oracle's 1.6M steps (the +y one is the oracle): at 800k
-        # on c_b - v . u_k the sideways ones ran 0.35-0.46 m/s along their mode (commit
+        # evaluations while the other core was busy; about 560 per process with three at
+        # once on 2 cores). The oracle was still improving at 1.6M (benchmarks/RESULTS.md,
+        # "Ant task"). Every mode expert gets the oracle's 1.6M steps (the +y one is the
+        # oracle, so winnow demos trains 4 x 1.6M steps, one to two hours of one core): at
+        # 800k on c_b - v . u_k the sideways ones ran 0.35-0.46 m/s along their mode (commit
         # 728c7de; benchmarks/RESULTS.md, "Ant: the +y demonstrations from the oracle").
         expert_ppo=PPOSettings(total_timesteps=1_600_000, oracle_timesteps=1_600_000),
     )
