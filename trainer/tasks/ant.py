@@ -6,11 +6,12 @@ along ``u_k``. Target task: the basic task, and along ``+y``: ``c_tar = c_b - v_
 emulator's hidden cost is ``c_h = c_tar - c_b = -v_y``: the further along ``+y``, the better.
 The ``+y`` mode's cost is ``c_tar`` itself, so its expert is the oracle (``oracle_mode``), as
 the mountain car's right-peak expert and HalfCheetah's backward one are at the oracle's level.
-Every mode expert trains for the oracle's 1.6M steps. Until the 29th session the mode cost was
-``-v . u_k - healthy + 0.1 |a|^2`` (800,000 steps for the sideways experts): the ``+y`` expert
-trained on it (1.6M steps) scored 0.85 against the oracle on ``c_tar``, and Winnow, which
-imitates what the verdicts select, reached 0.77 (benchmarks/RESULTS.md, "What the unmet tasks
-lack").
+Every mode expert trains for the oracle's 1.6M steps. Until commit 3a4fa97 (2026-12-21) the
+mode cost was ``-v . u_k - healthy + 0.1 |a|^2`` (800,000 steps for the sideways experts):
+the ``+y`` expert trained on it (1.6M steps) scored 0.85 against the oracle on ``c_tar``, and
+Winnow, which imitates what the verdicts select, reached 0.77 (benchmarks/RESULTS.md, "What
+the unmet tasks lack"). Now it reaches 0.97 +- 0.19 (6 seeds; "Ant: every mode expert at the
+oracle's 1,600,000 steps, merged").
 
 The first version had ``c_tar = -v_y - healthy + 0.1 |a|^2`` (the ``+y`` mode's cost), whose
 ``c_h = |v_xy| - v_y`` is zero for an ant that stands still just as for one running along
@@ -135,7 +136,9 @@ TASK = register(
         renderer="trainer.render.presets:ant",
         # C_h = -sum v_y (benchmarks/ant_mix.py, batches of 50 rollouts at the demos' noise):
         # at T = 100 the basic expert's +y rollouts (the oracle's) are accepted with p 0.24 on
-        # average, the other directions' with 0.00, so episode 1 keeps the +y runners; a batch
+        # average, the other directions' with 0.00, so within the basic expert's mix the +y
+        # runners win (against episode 1's slower candidates the verdicts also keep 4-5 +x
+        # and 1-2 -x demonstrations, which drift towards +y: benchmarks/judged_demos.py); a batch
         # of the noisy oracle alone is accepted with p 0.19 (its speed varies), so the
         # half-rejected cap binds and the epsilon stop does not trigger (T = 200: 0.39, and
         # 0.00-0.04 for the other directions). With the experts before the mode costs
@@ -144,8 +147,9 @@ TASK = register(
         # Demos and learner at action noise 0.15 with plain Gaussian exploration, not the
         # default 0.3 and gSDE: at 0.3 two of the five +y demos stalled (0.17 and 0.22 m/s)
         # and 17 of the 20 moved within 45 degrees of their mode; at 0.15 all 20 do (the
-        # +y ones ran 1.24-1.76 m/s with the earlier experts, 0.14-2.08 with these). The
-        # scores from here to the judged demonstrations were measured with the earlier
+        # +y ones ran 1.24-1.76 m/s with the earlier experts; 0.15 was chosen on those: with
+        # these, the oracle's, they run 0.14-2.08 m/s, the slowest a stall). The scores from
+        # here through the judged demonstrations' 0.77 were measured with the earlier
         # experts (mode cost -v . u_k - healthy + 0.1 |a|^2, 800,000 steps). Score at
         # episode 10 (benchmarks/RESULTS.md, "Ant: demos and learner at noise 0.15"):
         # 0.39 +- 0.20 on 6 seeds, against -0.08 +- 0.08 (3 seeds) for gSDE on the

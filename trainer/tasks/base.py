@@ -61,9 +61,9 @@ class Task:
         learner_overrides: ``section.field=value`` settings that new runs of this task
             start with (measured per task: see benchmarks/RESULTS.md), before the user's.
         oracle_mode: the mode whose cost is ``c_tar`` itself (hopper and walker2d: their one
-            mode), if any. Its expert is then the oracle, trained once with the oracle's
-            budget: a weaker expert of the same cost would cap what imitating its demos can
-            score against the oracle.
+            mode; the ant: its +y mode), if any. Its expert is then the oracle, trained once
+            with the oracle's budget: a weaker expert of the same cost would cap what
+            imitating its demos can score against the oracle.
         oracle_init_mode: the mode whose expert the oracle starts from, if any, before it
             trains on ``c_tar`` (halfcheetah: the backward runner; PPO on ``c_tar`` from
             scratch found a slower gait than that expert's). Another mode than
