@@ -171,8 +171,8 @@ TASK = register(
         # oracle) and PPO's learning rate x 0.9 per episode: 0.97 +- 0.19 at episode 10 on 6
         # seeds, the mean at least 0.9 from episode 9 ("Ant: every mode expert at the
         # oracle's 1,600,000 steps, merged"). Without the decay on these experts 0.89 +- 0.14
-        # (seeds 0-2 lower, 3-5 higher: a difference within the seed noise); the decay alone,
-        # on the earlier experts, ended at 0.79 +- 0.05.
+        # (four of six seeds lower than with it, seed 5 much higher: a difference within the
+        # seed noise); the decay alone, on the earlier experts, ended at 0.79 +- 0.05.
         demo_noise_std=NOISE_STD,
         learner_overrides=(
             *gaussian_exploration(NOISE_STD),
