@@ -10,8 +10,8 @@ Every mode expert trains for the oracle's 1.6M steps. Until commit 3a4fa97 (2026
 mode cost was ``-v . u_k - healthy + 0.1 |a|^2`` (800,000 steps for the sideways experts):
 the ``+y`` expert trained on it (1.6M steps) scored 0.85 against the oracle on ``c_tar``, and
 Winnow, which imitates what the verdicts select, reached 0.77 (benchmarks/RESULTS.md, "What
-the unmet tasks lack"). Now it reaches 0.97 +- 0.19 (6 seeds; "Ant: every mode expert at the
-oracle's 1,600,000 steps, merged").
+the unmet tasks lack"); with the oracle as the ``+y`` demonstrator it passes the bar (the
+figures are at ``learner_overrides`` below).
 
 The first version had ``c_tar = -v_y - healthy + 0.1 |a|^2`` (the ``+y`` mode's cost), whose
 ``c_h = |v_xy| - v_y`` is zero for an ant that stands still just as for one running along
@@ -141,8 +141,7 @@ TASK = register(
         # and 1-2 -x demonstrations, which drift towards +y: benchmarks/judged_demos.py); a batch
         # of the noisy oracle alone is accepted with p 0.19 (its speed varies), so the
         # half-rejected cap binds and the epsilon stop does not trigger (T = 200: 0.39, and
-        # 0.00-0.04 for the other directions). With the experts before the mode costs
-        # c_b - v . u_k the +y rollouts were accepted with p 0.48.
+        # 0.00-0.04 for the other directions).
         emulator_temperature=100.0,
         # Demos and learner at action noise 0.15 with plain Gaussian exploration, not the
         # default 0.3 and gSDE: at 0.3 two of the five +y demos stalled (0.17 and 0.22 m/s)
