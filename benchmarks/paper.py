@@ -86,6 +86,9 @@ def cached(path: Path, make) -> dict:
     return result
 
 
+BASELINE_METHODS = ("random-init", "bc-finetune", "bc-finetune-learner")
+
+
 def cached_run(
     make, task_name: str, steps: int, out: Path, job: tuple[str, int], expect=None
 ) -> dict:
@@ -179,14 +182,20 @@ def baselines(args: argparse.Namespace) -> None:
     for task_name in args.tasks:
         task = get_task(task_name)
         steps = args.steps or task.expert_ppo.oracle_timesteps
-        methods = ["random-init", "bc-finetune"] + ["bc-finetune-learner"] * args.learner_baseline
+        methods = args.methods or (
+            ["random-init", "bc-finetune"] + ["bc-finetune-learner"] * args.learner_baseline
+        )
         jobs = [(m, s) for m in methods for s in args.seeds]
         one = functools.partial(cached_run, _baseline, task_name, steps, out)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         summary_path = args.transfer_out / f"{task_name}.json"
         winnow = json.loads(summary_path.read_text()) if summary_path.exists() else None
-        sections.append(baselines_section(task_name, runs, winnow, steps, len(args.seeds)))
+        # A run into another --out keeps its own figure instead of overwriting the default's.
+        figure = f"paper_baselines_{task_name}" + ("" if args.out == OUT else f"-{args.out.name}")
+        sections.append(
+            baselines_section(task_name, runs, winnow, steps, len(args.seeds), figure=figure)
+        )
     print(f"## Paper: transfer baselines ({stamp()}, {time.perf_counter() - t0:.0f} s)")
     print()
     steps = f" --steps {args.steps}" if args.steps else ""
@@ -198,6 +207,8 @@ def baselines(args: argparse.Namespace) -> None:
         steps += f" --transfer-out {args.transfer_out}"
     if args.learner_baseline:
         steps += " --learner-baseline"
+    if args.methods:
+        steps += " --methods " + " ".join(args.methods)
     print(f"    python benchmarks/paper.py baselines --tasks {tasks} --seeds {seeds}{steps}")
     print()
     print("\n\n".join(sections))
@@ -211,8 +222,16 @@ def _curves(runs: list[dict], method: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def baselines_section(
-    task_name: str, runs: list[dict], winnow: dict | None, steps: int, seeds: int
+    task_name: str,
+    runs: list[dict],
+    winnow: dict | None,
+    steps: int,
+    seeds: int,
+    *,
+    figure: str | None = None,
 ) -> str:
+    """The baselines' table and figure (``figures/<figure>.png``, by default
+    ``paper_baselines_<task>.png``) of one task."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -278,7 +297,7 @@ def baselines_section(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    png = save_figure(fig, f"paper_baselines_{task_name}.png")
+    png = save_figure(fig, f"{figure or f'paper_baselines_{task_name}'}.png")
     wall = sum(r["seconds"] for r in runs)
     lines += ["", f"Wall time of the baseline runs: {wall / 60:.0f} min of one core.", ""]
     lines.append(f"![{task_name} baselines](figures/{png.name})")
@@ -641,6 +660,13 @@ def main() -> None:
         action="store_true",
         help="also BC on B_0 (the default budget's epochs) then PPO on c_tar with Winnow's "
         "learner settings for the task, in place of the oracle's",
+    )
+    fig.add_argument(
+        "--methods",
+        nargs="+",
+        choices=BASELINE_METHODS,
+        help="run only these baselines (default: random-init and bc-finetune, with "
+        "--learner-baseline bc-finetune-learner too)",
     )
     fig = sub.add_parser("imitation", parents=[common])
     fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))

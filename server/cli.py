@@ -136,6 +136,13 @@ def cmd_train(args: argparse.Namespace) -> None:
         config = config.with_overrides(args.set or [])
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    if config.irl.cost_obs:
+        width = task.make_env().observation_space.shape[0]
+        if max(config.irl.cost_obs) >= width:
+            raise CliError(
+                f"irl.cost_obs {','.join(map(str, config.irl.cost_obs))}: {task.name}'s "
+                f"observation has {width} coordinates (0 to {width - 1})"
+            )
     import numpy as np
 
     from trainer.labelers import EmulatorLabeler

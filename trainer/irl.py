@@ -32,6 +32,15 @@ class IRLSettings:
     state_only: bool = False
     """Cost of the state alone, c_theta(s); D still compares state-action pairs through
     pi(a | s). Keeps a learned cost from rewarding large actions for their own sake."""
+    cost_obs: tuple[int, ...] = ()
+    """Observation coordinates the cost net sees (empty: all of them), with the action
+    unless ``state_only``: a cost of chosen features, as classic MaxEnt IRL learns a cost of
+    features. D still compares whole state-action pairs through pi(a | s). A task that knows
+    which quantities its costs are about can name them, so the cost cannot tell the selected
+    set apart by anything else. Measured on the reacher with its fingertip alone (``6,7``,
+    benchmarks/RESULTS.md, seed 0, stopped after episode 7): -0.87 after episode 1 (the
+    default's three seeds -0.12) and -3.16 at episode 7, its basic cost rising from 5.9 to
+    17.1 (a random policy's is 10.3): the arm flails. Off (empty) by default."""
     learning_rate: float = 1e-3
     """Adam learning rate of the cost network."""
     updates_per_round: int = 16
@@ -126,6 +135,10 @@ class IRLSettings:
             raise ValueError(f"ranking_weight must be >= 0, got {self.ranking_weight}")
         if self.ranking_pairs < 1:
             raise ValueError(f"ranking_pairs must be >= 1, got {self.ranking_pairs}")
+        if any(i < 0 for i in self.cost_obs) or len(set(self.cost_obs)) != len(self.cost_obs):
+            raise ValueError(
+                f"cost_obs must be distinct observation indices >= 0, got {self.cost_obs}"
+            )
 
 
 class CostNet(nn.Module):
@@ -141,14 +154,24 @@ class CostNet(nn.Module):
         std: np.ndarray,
         state_only: bool = False,
         input_clip: float = 0.0,
+        cost_obs: tuple[int, ...] = (),
     ) -> None:
         super().__init__()
+        if any(i >= obs_dim for i in cost_obs):
+            raise ValueError(
+                f"irl.cost_obs {cost_obs} names coordinates past the observation's {obs_dim}"
+            )
         self.state_only = state_only
         self.input_clip = input_clip
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
+        seen = list(cost_obs) if cost_obs else list(range(obs_dim))
+        if not state_only:
+            seen += range(obs_dim, obs_dim + act_dim)
+        self.inputs: torch.Tensor
+        self.register_buffer("inputs", torch.as_tensor(seen, dtype=torch.long), persistent=False)
         layers: list[nn.Module] = []
-        width = obs_dim if state_only else obs_dim + act_dim
+        width = len(seen)
         for h in hidden:
             layers += [nn.Linear(width, h), nn.Tanh()]
             width = h
@@ -159,9 +182,7 @@ class CostNet(nn.Module):
         x = (torch.cat([obs, actions], dim=-1) - self.mean) / self.std
         if self.input_clip > 0:
             x = x.clamp(-self.input_clip, self.input_clip)
-        if self.state_only:
-            x = x[..., : x.shape[-1] - actions.shape[-1]]
-        return self.mlp(x).squeeze(-1)
+        return self.mlp(x[..., self.inputs]).squeeze(-1)
 
     @classmethod
     def for_data(
@@ -172,6 +193,7 @@ class CostNet(nn.Module):
         *,
         state_only: bool = False,
         input_clip: float = 0.0,
+        cost_obs: tuple[int, ...] = (),
     ) -> CostNet:
         """A fresh net whose input standardization uses these pairs' statistics."""
         x = np.concatenate([obs, actions], axis=1)
@@ -183,6 +205,7 @@ class CostNet(nn.Module):
             std=x.std(0),
             state_only=state_only,
             input_clip=input_clip,
+            cost_obs=cost_obs,
         )
 
     def numpy_cost(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:

@@ -77,6 +77,7 @@ class Learner:
             irl.hidden,
             state_only=irl.state_only,
             input_clip=irl.input_clip,
+            cost_obs=irl.cost_obs,
         )
         return cls(model, cost, make_optimizer(cost, irl), RunningMeanStd(shape=()))
 
@@ -124,6 +125,7 @@ def _cost_net(state: dict, act_dim: int, irl: IRLSettings) -> CostNet:
         std=np.ones(width),
         state_only=irl.state_only,
         input_clip=irl.input_clip,
+        cost_obs=irl.cost_obs,
     )
     cost.load_state_dict(state["cost"])
     return cost

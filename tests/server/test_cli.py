@@ -70,6 +70,19 @@ def test_bad_episode_steps(capsys, tmp_path):
     assert code == 2 and err.count("\n") == 1 and "episode steps must be at least 1" in err
 
 
+def test_cost_obs_past_the_observation_is_refused_before_a_run_is_made(capsys, tmp_path):
+    data = tmp_path / "d"
+    code, _, err = _run(
+        capsys, "train", "--emulator", "--task", "reacher-two-targets",
+        "--set", "irl.cost_obs=6,8", "--data-dir", str(data),
+    )  # fmt: skip
+    assert code == 2 and err.count("\n") == 1
+    assert "irl.cost_obs 6,8: reacher-two-targets's observation has 8 coordinates" in err
+    assert not list(data.glob("runs/*"))  # no half-made run in the store's folder
+    code, _, err = _run(capsys, "train", "--emulator", "--set", "irl.cost_obs=1,1")
+    assert code == 2 and "distinct observation indices" in err
+
+
 def test_train_without_emulator_points_to_serve(capsys, tmp_path):
     code, _, err = _run(capsys, "train", "--data-dir", str(tmp_path))
     assert code == 2 and "winnow serve" in err

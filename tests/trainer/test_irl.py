@@ -94,6 +94,34 @@ def test_state_only_cost_ignores_actions():
     assert not np.allclose(full.numpy_cost(obs, acts), full.numpy_cost(obs, -acts))
 
 
+def test_cost_obs_sees_only_the_named_coordinates():
+    """``irl.cost_obs``: the cost moves with the named coordinates and the action, and with
+    nothing else; with ``state_only`` too, with the named coordinates alone."""
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(64, 5)).astype(np.float32)
+    acts = rng.normal(size=(64, 2)).astype(np.float32)
+    cost = CostNet.for_data(obs, acts, (16,), cost_obs=(3, 4))
+    others, named = obs.copy(), obs.copy()
+    others[:, :3] += 10.0
+    named[:, 3] += 1.0
+    np.testing.assert_allclose(cost.numpy_cost(obs, acts), cost.numpy_cost(others, acts))
+    assert not np.allclose(cost.numpy_cost(obs, acts), cost.numpy_cost(named, acts))
+    assert not np.allclose(cost.numpy_cost(obs, acts), cost.numpy_cost(obs, -acts))
+    alone = CostNet.for_data(obs, acts, (16,), cost_obs=(3, 4), state_only=True)
+    np.testing.assert_allclose(alone.numpy_cost(obs, acts), alone.numpy_cost(others, -acts))
+    assert not np.allclose(alone.numpy_cost(obs, acts), alone.numpy_cost(named, acts))
+
+
+def test_cost_obs_outside_the_observation_is_refused():
+    obs, acts = np.zeros((4, 3), np.float32), np.zeros((4, 1), np.float32)
+    with pytest.raises(ValueError, match="past the observation"):
+        CostNet.for_data(obs, acts, (8,), cost_obs=(1, 3))
+    with pytest.raises(ValueError, match="distinct observation indices"):
+        IRLSettings(cost_obs=(1, 1))
+    with pytest.raises(ValueError, match="distinct observation indices"):
+        IRLSettings(cost_obs=(-1,))
+
+
 def test_input_clip_bounds_what_one_far_coordinate_can_do():
     """A coordinate the demos hardly vary in puts a policy sample thousands of stds away;
     with ``input_clip`` the net sees at most +- clip there, and within it nothing changes."""
