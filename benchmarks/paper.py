@@ -132,7 +132,17 @@ def save_figure(fig, name: str) -> Path:
     return png
 
 
-def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
+def _learner_config(task_name: str, seed: int, overrides: tuple[str, ...]):
+    """Winnow's config for the task's ``default`` budget, as the learner baseline uses it."""
+    from trainer.config import TransferConfig
+
+    config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
+    return config.with_overrides(list(overrides))
+
+
+def _baseline(
+    task_name: str, method: str, seed: int, steps: int, overrides: tuple[str, ...] = ()
+) -> dict:
     import torch
 
     from trainer.experts import load_demos, shipped_dir, train_ppo
@@ -143,11 +153,11 @@ def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
     task = get_task(task_name)
     init = learner = None
     epochs = 100
+    extra = {}
     if method == "bc-finetune-learner":
-        from trainer.config import TransferConfig
-
-        config = TransferConfig.for_task(task_name, budget="default", render=False, seed=seed)
+        config = _learner_config(task_name, seed, overrides)
         learner, epochs = config.policy, config.budget_settings.bc_epochs
+        extra = {"config": _learner_settings(config)}
     if method in ("bc-finetune", "bc-finetune-learner"):
         demos = pairs(load_demos(shipped_dir(task) / "demos.npz"))
         rng = np.random.default_rng(seed)
@@ -172,6 +182,7 @@ def _baseline(task_name: str, method: str, seed: int, steps: int) -> dict:
         "steps": steps,
         "seconds": time.perf_counter() - t0,
         "curve": [{"steps": p.steps, "cost": p.cost} for p in curve],
+        **extra,
     }
 
 
@@ -185,8 +196,24 @@ def baselines(args: argparse.Namespace) -> None:
         methods = args.methods or (
             ["random-init", "bc-finetune"] + ["bc-finetune-learner"] * args.learner_baseline
         )
+        if args.set:
+            if "bc-finetune-learner" not in methods:
+                raise SystemExit(
+                    "--set is a setting of the learner baseline: add --learner-baseline or "
+                    "--methods bc-finetune-learner"
+                )
+            try:
+                _learner_config(task_name, 0, tuple(args.set))
+            except ValueError as exc:
+                raise SystemExit(f"paper.py baselines: {exc}") from None
         jobs = [(m, s) for m in methods for s in args.seeds]
-        one = functools.partial(cached_run, _baseline, task_name, steps, out)
+        make = functools.partial(_baseline, overrides=tuple(args.set))
+
+        def expect(method, task_name=task_name):
+            # Only the learner baseline records its settings; the seed does not enter them.
+            return _learner_settings(_learner_config(task_name, 0, tuple(args.set)))
+
+        one = functools.partial(cached_run, make, task_name, steps, out, expect=expect)
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         summary_path = args.transfer_out / f"{task_name}.json"
@@ -209,6 +236,7 @@ def baselines(args: argparse.Namespace) -> None:
         steps += " --learner-baseline"
     if args.methods:
         steps += " --methods " + " ".join(args.methods)
+    steps += "".join(f" --set {item}" for item in args.set)
     print(f"    python benchmarks/paper.py baselines --tasks {tasks} --seeds {seeds}{steps}")
     print()
     print("\n\n".join(sections))
@@ -667,6 +695,13 @@ def main() -> None:
         choices=BASELINE_METHODS,
         help="run only these baselines (default: random-init and bc-finetune, with "
         "--learner-baseline bc-finetune-learner too)",
+    )
+    fig.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        help="a learner setting of the learner baseline, e.g. policy.log_std_init=-3 (use a "
+        "new --out)",
     )
     fig = sub.add_parser("imitation", parents=[common])
     fig.add_argument("--tasks", nargs="+", default=list(transfer_bench.TASKS))
