@@ -20,7 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from trainer.report import References
 
 
-def save_score_figure(fig, ax, png: Path, *, title: str, ylabel: str, legend: str) -> None:
+def save_score_figure(
+    fig, ax, png: Path, *, title: str, ylabel: str, legend: str, xlabel: str = "episode"
+) -> None:
     """The reference lines (oracle, the bar, basic expert), axes and legend of a transfer
     score figure, written to ``png``."""
     import matplotlib.pyplot as plt
@@ -29,7 +31,7 @@ def save_score_figure(fig, ax, png: Path, *, title: str, ylabel: str, legend: st
     ax.axhline(1.0, color="green", ls="--", label="oracle")
     ax.axhline(0.9, color="green", ls=":", lw=0.8, label="the bar (0.9)")
     ax.axhline(0.0, color="grey", ls=":", label="basic expert")
-    ax.set_xlabel("episode")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(title)
