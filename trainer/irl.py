@@ -39,7 +39,7 @@ class IRLSettings:
     which quantities its costs are about can name them, so the cost cannot tell the selected
     set apart by anything else. Measured on the reacher with its fingertip alone (``6,7``,
     benchmarks/RESULTS.md, seed 0, stopped after episode 7): -0.87 after episode 1 (the
-    default's three seeds -0.12) and -3.16 at episode 7, its basic cost rising from 5.9 to
+    default's seed 0 -0.04) and -3.16 at episode 7, its basic cost rising from 5.9 to
     17.1 (a random policy's is 10.3): the arm flails. Off (empty) by default."""
     learning_rate: float = 1e-3
     """Adam learning rate of the cost network."""
