@@ -196,24 +196,20 @@ def baselines(args: argparse.Namespace) -> None:
         methods = args.methods or (
             ["random-init", "bc-finetune"] + ["bc-finetune-learner"] * args.learner_baseline
         )
-        if args.set:
-            if "bc-finetune-learner" not in methods:
-                raise SystemExit(
-                    "--set is a setting of the learner baseline: add --learner-baseline or "
-                    "--methods bc-finetune-learner"
-                )
-            try:
-                _learner_config(task_name, 0, tuple(args.set))
-            except ValueError as exc:
-                raise SystemExit(f"paper.py baselines: {exc}") from None
+        if args.set and "bc-finetune-learner" not in methods:
+            raise SystemExit(
+                "--set is a setting of the learner baseline: add --learner-baseline or "
+                "--methods bc-finetune-learner"
+            )
+        try:  # the seed does not enter the settings; only the learner baseline records them
+            learner = _learner_settings(_learner_config(task_name, 0, tuple(args.set)))
+        except ValueError as exc:
+            raise SystemExit(f"paper.py baselines: {exc}") from None
         jobs = [(m, s) for m in methods for s in args.seeds]
         make = functools.partial(_baseline, overrides=tuple(args.set))
-
-        def expect(method, task_name=task_name):
-            # Only the learner baseline records its settings; the seed does not enter them.
-            return _learner_settings(_learner_config(task_name, 0, tuple(args.set)))
-
-        one = functools.partial(cached_run, make, task_name, steps, out, expect=expect)
+        one = functools.partial(
+            cached_run, make, task_name, steps, out, expect=lambda method, s=learner: s
+        )
         with ThreadPoolExecutor(args.parallel) as pool:
             runs = list(pool.map(one, jobs))
         summary_path = args.transfer_out / f"{task_name}.json"

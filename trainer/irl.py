@@ -161,7 +161,6 @@ class CostNet(nn.Module):
             raise ValueError(
                 f"irl.cost_obs {cost_obs} names coordinates past the observation's {obs_dim}"
             )
-        self.state_only = state_only
         self.input_clip = input_clip
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))

@@ -4,24 +4,14 @@ start is reported next to the two methods (tiny budgets on mountaincar)."""
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
-from tests.trainer.smoke import load_benchmark
+IMITATION = ("imitation", "--tasks", "mountaincar-two-peaks", "--steps", "2048")
 
 
-@pytest.fixture(scope="module")
-def paper():
-    return load_benchmark("paper")
-
-
-def _run(paper, monkeypatch, out: Path, *flags: str) -> None:
-    monkeypatch.setattr(paper, "FIGURES", out / "figures")
-    argv = ["paper.py", "imitation", "--tasks", "mountaincar-two-peaks", "--steps", "2048"]
-    monkeypatch.setattr(sys, "argv", [*argv, "--seeds", "0", "--parallel", "1", *flags])
-    paper.main()
+def _run(run_paper, out, *flags: str) -> None:
+    run_paper(out / "figures", *IMITATION, "--seeds", "0", "--parallel", "1", *flags)
 
 
 def test_cached_run_refuses_another_step_count_or_other_settings(paper, tmp_path):
@@ -70,8 +60,8 @@ def test_fixed_std_learners_drop_the_log_pi_reward_term():
         assert config.policy.use_sde and config.irl.entropy_weight == 1.0
 
 
-def test_bc_warm_start_is_reported_and_its_cache_kept_apart(paper, tmp_path, monkeypatch, capsys):
-    _run(paper, monkeypatch, tmp_path, "--bc-epochs", "2", "--out", str(tmp_path))
+def test_bc_warm_start_is_reported_and_its_cache_kept_apart(run_paper, tmp_path, capsys):
+    _run(run_paper, tmp_path, "--bc-epochs", "2", "--out", str(tmp_path))
     report = capsys.readouterr().out
     assert "--bc-epochs 2" in report
     assert "after 2 epochs of behaviour cloning" in report
@@ -88,12 +78,11 @@ def test_bc_warm_start_is_reported_and_its_cache_kept_apart(paper, tmp_path, mon
     assert runs["airl"]["bc_basic_cost"] == runs["gail"]["bc_basic_cost"]
     # A run from scratch must not reuse the warm-started runs.
     with pytest.raises(SystemExit, match="made with 2 BC epochs, not 0"):
-        _run(paper, monkeypatch, tmp_path, "--out", str(tmp_path))
+        _run(run_paper, tmp_path, "--out", str(tmp_path))
     # Other settings are other runs, with a figure of their own beside the defaults' one.
     other = tmp_path / "other"
     _run(
-        paper,
-        monkeypatch,
+        run_paper,
         other,
         "--bc-epochs",
         "2",
