@@ -28,9 +28,11 @@ from trainer.rollout import rollout, sb3_actor  # noqa: E402
 
 
 def profile(trajs) -> dict[str, np.ndarray]:
-    hidden = np.mean([t.target_costs - t.basic_costs for t in trajs], axis=0)
+    per_step = np.array([t.target_costs - t.basic_costs for t in trajs])
     basic = np.mean([t.basic_costs for t in trajs], axis=0)
-    return {"hidden": hidden, "basic": basic}
+    # The spread of C_h over the rollouts: from their start states alone, as the policies
+    # are deterministic.
+    return {"hidden": per_step.mean(axis=0), "basic": basic, "spread": per_step.sum(axis=1).std()}
 
 
 def main() -> None:
@@ -56,9 +58,9 @@ def main() -> None:
     print(f"run {args.run}, deterministic policies, {args.rollouts} rollouts each")
     print(
         "| policy | C_h (emulator) | C_b | C_tar | steps until c_h < 10% of its start "
-        "| step of least c_h | mean c_h after it |"
+        "| step of least c_h | mean c_h after it | C_h std over rollouts |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for label, c in curves:
         hidden = c["hidden"]
         below = np.flatnonzero(hidden < 0.1 * hidden[0]) if hidden[0] > 0 else np.array([])
@@ -67,7 +69,8 @@ def main() -> None:
         after = f"{hidden[least + 1 :].mean():.3f}" if least + 1 < len(hidden) else "-"
         print(
             f"| {label} | {hidden.sum():.2f} | {c['basic'].sum():.2f} | "
-            f"{hidden.sum() + c['basic'].sum():.2f} | {settle} | {least} | {after} |"
+            f"{hidden.sum() + c['basic'].sum():.2f} | {settle} | {least} | {after} | "
+            f"{c['spread']:.2f} |"
         )
 
     import matplotlib

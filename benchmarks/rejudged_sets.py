@@ -1,7 +1,7 @@
 """What a finished run's batches held with ``policy.rejudged_selected``: new candidates
 against the previous episode's accepted trajectories judged again.
 
-Per episode: the new candidates' mean and best ``C_h`` (what the emulator judges), how many
+Per episode: the new candidates' mean, std and best ``C_h`` (what the emulator judges), how many
 trajectories the batch showed again and how many of them the verdicts kept, and the mean
 ``C_h`` of the selected set ``B_i`` that the next episode imitates. Where the new
 candidates' best no longer beats the set, the set stops improving. Read from the store
@@ -36,10 +36,10 @@ def main() -> None:
     worker = open_run(parser, args.run, one_thread=False)
     print(f"run {args.run}: C_h of each batch's parts and of its selected set")
     print(
-        "| episode | new candidates: mean C_h | best | shown again | kept | "
+        "| episode | new candidates: mean C_h | std | best | shown again | kept | "
         "selected set: size | mean C_h | of them new |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for k in args.episodes:
         with worker.factory.begin() as session:
             episode = get_episode(session, worker.run_id, k)
@@ -59,7 +59,7 @@ def main() -> None:
         kept = sum(c.id in chosen for c in records if c.index in places)
         selected = [cost[c.id] for c in records if c.id in chosen]
         print(
-            f"| {k} | {np.mean(new):.2f} | {min(new):.2f} | {len(places)} | {kept} | "
+            f"| {k} | {np.mean(new):.2f} | {np.std(new):.2f} | {min(new):.2f} | {len(places)} | {kept} | "
             f"{len(selected)} | {np.mean(selected):.2f} | {len(selected) - kept} |"
         )
 

@@ -142,6 +142,18 @@ class PolicySettings:
     narrowed by 0.1 per episode too it lifts episodes 6-9 (0.79 +- 0.11 at episode 8
     against 0.62 +- 0.13) but not the end (0.71 +- 0.13; 0.61 against 0.68 on the seeds
     not used to choose it), for twice the verdicts, hence off."""
+    candidate_noise_steps: int = 0
+    """With a positive value, the K candidates explore for their first this many steps only
+    and follow the deterministic policy for the rest of the horizon (0: the whole
+    trajectory, as Algorithm 1's samples of pi). gSDE's noise is drawn once per trajectory,
+    a steady push that also moves where a reacher's arm parks, and over the parked tail
+    that costs more than a better approach gains; explored only early, the candidates
+    differ in how they approach and park where the policy parks. PPO keeps exploring over
+    the whole horizon. Winnow's addition."""
+    candidate_noise_steps_from: int = 1
+    """First episode whose candidates explore for ``candidate_noise_steps`` steps only;
+    those of the episodes before it explore over the whole horizon. A policy that still
+    parks in the wrong place needs candidates that park elsewhere."""
     candidate_log_std: float | None = None
     """Log std of the exploration while the K candidates are drawn (None: the policy's own,
     as Algorithm 1 has it). PPO keeps exploring at its own std. At the policy's own noise the
@@ -214,6 +226,16 @@ class PolicySettings:
             raise ValueError(
                 f"candidate_log_std_from is an episode (from 1), got {self.candidate_log_std_from}"
             )
+        if self.candidate_noise_steps < 0:
+            raise ValueError(
+                "policy.candidate_noise_steps must not be negative (0: the whole trajectory), "
+                f"got {self.candidate_noise_steps}"
+            )
+        if self.candidate_noise_steps_from < 1:
+            raise ValueError(
+                "policy.candidate_noise_steps_from is an episode (from 1), "
+                f"got {self.candidate_noise_steps_from}"
+            )
         if self.noiseless_candidates < 0:
             raise ValueError(
                 f"policy.noiseless_candidates must not be negative, got {self.noiseless_candidates}"
@@ -252,6 +274,11 @@ class PolicySettings:
         if not 0.0 < self.learning_rate_decay <= 1.0:
             decay = self.learning_rate_decay
             raise ValueError(f"learning_rate_decay must be in (0, 1], got {decay}")
+
+
+def candidate_noise_steps(settings: PolicySettings, episode: int) -> int:
+    """For how many first steps episode ``episode``'s candidates explore (0: all of them)."""
+    return settings.candidate_noise_steps if episode >= settings.candidate_noise_steps_from else 0
 
 
 def candidate_log_std(settings: PolicySettings, episode: int) -> float | None:

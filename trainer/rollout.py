@@ -115,6 +115,20 @@ def mirrored_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return source, sign
 
 
+def noisy_for_first(noisy: ActFn, mean: ActFn, steps: int) -> ActFn:
+    """An action function that is ``noisy`` for its first ``steps`` calls and ``mean`` after:
+    in ``rollout``, which calls it once per time step, the first ``steps`` actions explore
+    and the rest follow the deterministic policy."""
+    calls = 0
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        nonlocal calls
+        calls += 1
+        return (noisy if calls <= steps else mean)(obs)
+
+    return act
+
+
 def sb3_actor(
     policy, *, deterministic: bool, batch: int | None = None, mirrored: bool = False
 ) -> ActFn:

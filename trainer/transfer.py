@@ -32,7 +32,7 @@ from trainer.policy import (
     make_ppo,
     pretrain_bc,
 )
-from trainer.rollout import mirrored_pairs, rollout, sb3_actor
+from trainer.rollout import mirrored_pairs, noisy_for_first, rollout, sb3_actor
 from trainer.tasks import Task
 from trainer.types import Trajectory, Verdict
 
@@ -234,11 +234,14 @@ def sample_candidates(
     mirrored: bool = False,
     log_std: float | None = None,
     noiseless: int = 0,
+    noisy_steps: int = 0,
 ) -> list[Trajectory]:
     """``B~_i``: K samples of the stochastic policy, with the learned cost per step (in
     mirrored pairs when ``mirrored``: see ``PolicySettings.mirrored_candidates``), with the
     policy's log std set to ``log_std`` while they are drawn, if given; ``noiseless`` of
-    them, at random places, are rollouts of the deterministic policy instead."""
+    them, at random places, are rollouts of the deterministic policy instead. With
+    ``noisy_steps``, the stochastic ones explore for their first ``noisy_steps`` steps only
+    and follow the deterministic policy after (``PolicySettings.candidate_noise_steps``)."""
     if not 0 <= noiseless < k or (noiseless and mirrored):
         raise ValueError(f"noiseless candidates: {noiseless} of {k}, mirrored {mirrored}")
     policy = learner.model.policy
@@ -252,6 +255,8 @@ def sample_candidates(
             with torch.no_grad():
                 policy.log_std.fill_(log_std)
         actor = sb3_actor(policy, deterministic=False, batch=k - noiseless, mirrored=mirrored)
+        if noisy_steps:
+            actor = noisy_for_first(actor, sb3_actor(policy, deterministic=True), noisy_steps)
         if noiseless:  # rollout calls each action function on its own rows, in order
             mean = sb3_actor(policy, deterministic=True)
             places = set(rng.choice(k, size=noiseless, replace=False).tolist())

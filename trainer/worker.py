@@ -28,6 +28,7 @@ from trainer.irl import CostNet, JudgedBatch
 from trainer.labelers import Labeler
 from trainer.policy import (
     candidate_log_std,
+    candidate_noise_steps,
     exploration_matrices,
     set_episode_learning_rate,
     set_episode_std,
@@ -324,6 +325,7 @@ class TransferWorker:
             mirrored=self.config.policy.mirrored_candidates,
             log_std=candidate_log_std(self.config.policy, index),
             noiseless=self.config.policy.noiseless_candidates,
+            noisy_steps=candidate_noise_steps(self.config.policy, index),
         )
         exploration = exploration_matrices(learner.model)  # before anything redraws them
         episode_dir = self.artifacts / "episodes" / str(index)

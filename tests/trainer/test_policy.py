@@ -387,6 +387,28 @@ def test_noiseless_candidates_are_the_deterministic_policy_at_random_places():
         sample_candidates(TASK, learner, 6, np.random.default_rng(3), noiseless=6)
 
 
+def test_candidates_explore_only_their_first_steps_when_asked():
+    """``policy.candidate_noise_steps``: each candidate's first 5 actions are off the
+    deterministic policy's, every later one is the deterministic action, and the candidates
+    still differ (in where they are when the noise stops)."""
+    from trainer.transfer import sample_candidates
+
+    learner, _ = _learner()
+    space = TASK.make_env().action_space
+    batch = sample_candidates(TASK, learner, 4, np.random.default_rng(3), noisy_steps=5)
+    for t in batch:
+        with torch.no_grad():
+            obs = torch.as_tensor(t.obs[:-1], dtype=torch.float32)
+            mean = learner.model.policy._predict(obs, deterministic=True).numpy()
+        on_mean = np.all(
+            np.isclose(np.clip(mean, space.low, space.high), t.actions, atol=1e-5), axis=1
+        )
+        assert not on_mean[:5].any() and on_mean[5:].all()
+    assert len({round(float(t.obs[-1][0]), 6) for t in batch}) == 4
+    with pytest.raises(ValueError, match="candidate_noise_steps must not be negative"):
+        PolicySettings(candidate_noise_steps=-1)
+
+
 def test_noiseless_candidates_must_be_fewer_than_k_and_not_mirrored():
     from trainer.config import TransferConfig
 

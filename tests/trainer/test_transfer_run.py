@@ -373,7 +373,7 @@ def test_rejudged_selected_puts_the_last_accepted_in_the_next_batch(
     load_benchmark("rejudged_sets").main()
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("| 2 |"))
     cells = [cell.strip() for cell in row.strip("|").split("|")]
-    assert (int(cells[3]), int(cells[4])) == (len(places), len(accepted_again))
+    assert (int(cells[4]), int(cells[5])) == (len(places), len(accepted_again))
     with pytest.raises(ValueError, match="must not be negative"):
         _config().with_overrides(["policy.rejudged_selected=-1"])
     with pytest.raises(ValueError, match="rejudged_selected works without"):
