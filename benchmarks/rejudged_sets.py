@@ -59,8 +59,9 @@ def main() -> None:
         kept = sum(c.id in chosen for c in records if c.index in places)
         selected = [cost[c.id] for c in records if c.id in chosen]
         print(
-            f"| {k} | {np.mean(new):.2f} | {np.std(new):.2f} | {min(new):.2f} | {len(places)} | {kept} | "
-            f"{len(selected)} | {np.mean(selected):.2f} | {len(selected) - kept} |"
+            f"| {k} | {np.mean(new):.2f} | {np.std(new):.2f} | {min(new):.2f} | "
+            f"{len(places)} | {kept} | {len(selected)} | {np.mean(selected):.2f} | "
+            f"{len(selected) - kept} |"
         )
 
 
