@@ -67,7 +67,9 @@ class PolicySettings:
     still a sample of pi; within a pair the difference is the noise alone, so a verdict on
     the pair says which way of the policy's noise the person prefers (antithetic sampling,
     as in evolution strategies). Measured on the reacher (benchmarks/RESULTS.md, 3 seeds):
-    no better (0.14 +- 0.28 at episode 10 against 0.34 +- 0.13), hence off."""
+    no better (0.14 +- 0.28 at episode 10 against 0.34 +- 0.13), and at the task's current
+    settings level (0.66 +- 0.06 against 0.66 +- 0.15: the start states spread a batch's
+    judged cost little), hence off."""
     noiseless_candidates: int = 0
     """How many of the K candidates are rollouts of the deterministic policy (the mean, no
     noise), at random places in the batch (0: none, as Algorithm 1 has it). They are what
@@ -149,7 +151,10 @@ class PolicySettings:
     a steady push that also moves where a reacher's arm parks, and over the parked tail
     that costs more than a better approach gains; explored only early, the candidates
     differ in how they approach and park where the policy parks. PPO keeps exploring over
-    the whole horizon. Winnow's addition."""
+    the whole horizon. Winnow's addition. Measured on the reacher (benchmarks/RESULTS.md,
+    "Reacher: candidates that explore only early"): from episode 1 it does not transfer
+    (-0.08 with 15 steps, 0.34 with 25, 3 seeds); 25 steps from episode 7 end at 0.74 +-
+    0.10 against 0.67 +- 0.11 (6 seeds), within the spread, hence off."""
     candidate_noise_steps_from: int = 1
     """First episode whose candidates explore for ``candidate_noise_steps`` steps only;
     those of the episodes before it explore over the whole horizon. A policy that still

@@ -141,7 +141,10 @@ TASK = register(
         # with one episode's selected set and the log std narrowed by 0.1 per episode lifts
         # episodes 6-9 (0.79 +- 0.11 at episode 8 on 6 seeds, against 0.62 +- 0.13) but not
         # the end (0.71 +- 0.13 against 0.67 +- 0.11; on seeds 3-5, not used to choose it,
-        # 0.61 against 0.68), for twice the verdicts, so it stays off.
+        # 0.61 against 0.68), for twice the verdicts, so it stays off. By episode 10 the half
+        # of a batch the verdicts keep is worse than the deterministic policy on every seed;
+        # candidates that explore only their first 25 steps from episode 7 narrow that gap
+        # and end at 0.74 +- 0.10 (6 seeds), within the spread, so that stays off too.
         learner_overrides=(
             "policy.bc_epochs_per_episode=0",
             "policy.value_warmup_rounds=5",
