@@ -147,14 +147,15 @@ class PolicySettings:
     candidate_noise_steps: int = 0
     """With a positive value, the K candidates explore for their first this many steps only
     and follow the deterministic policy for the rest of the horizon (0: the whole
-    trajectory, as Algorithm 1's samples of pi). gSDE's noise is drawn once per trajectory,
-    a steady push that also moves where a reacher's arm parks, and over the parked tail
-    that costs more than a better approach gains; explored only early, the candidates
-    differ in how they approach and park where the policy parks. PPO keeps exploring over
-    the whole horizon. Winnow's addition. Measured on the reacher (benchmarks/RESULTS.md,
-    "Reacher: candidates that explore only early"): from episode 1 it does not transfer
-    (-0.08 with 15 steps, 0.34 with 25, 3 seeds); 25 steps from episode 7 end at 0.74 +-
-    0.10 against 0.67 +- 0.11 (6 seeds), within the spread, hence off."""
+    trajectory, as Algorithm 1's samples of pi; at or past the task's horizon, the same).
+    gSDE's noise is drawn once per trajectory, a steady push that also moves where a
+    reacher's arm parks, presumably costing more over the parked tail than a better
+    approach gains; explored only early, the candidates differ mostly in how they approach
+    and park near where the policy parks. PPO keeps exploring over the whole horizon. Not
+    with ``verdict_step``. Winnow's addition. Measured on the reacher (benchmarks/RESULTS.md,
+    "Reacher: candidates that explore only early"): from episode 1 it transfers far less
+    (-0.08 with 15 steps, 0.34 with 25, against 0.66, 3 seeds); 25 steps from episode 7
+    end at 0.74 +- 0.10 against 0.67 +- 0.11 (6 seeds), within the spread, hence off."""
     candidate_noise_steps_from: int = 1
     """First episode whose candidates explore for ``candidate_noise_steps`` steps only;
     those of the episodes before it explore over the whole horizon. A policy that still
@@ -235,6 +236,11 @@ class PolicySettings:
             raise ValueError(
                 "policy.candidate_noise_steps must not be negative (0: the whole trajectory), "
                 f"got {self.candidate_noise_steps}"
+            )
+        if self.candidate_noise_steps and self.verdict_step:
+            raise ValueError(
+                "policy.candidate_noise_steps works without policy.verdict_step (its move "
+                "reads each candidate's noise as acting over the whole trajectory)"
             )
         if self.candidate_noise_steps_from < 1:
             raise ValueError(

@@ -343,7 +343,9 @@ def test_candidates_can_be_drawn_at_their_own_noise():
     assert torch.equal(policy.log_std.detach(), own)
 
 
-def test_worker_draws_candidates_at_the_set_noise_from_its_episode(factory, data_dir, monkeypatch):
+def test_worker_draws_candidates_at_the_set_noise_and_noise_steps_from_their_episode(
+    factory, data_dir, monkeypatch
+):
     import trainer.worker
     from trainer.config import TransferConfig
     from trainer.emulator import Emulator, EmulatorSettings
@@ -355,17 +357,22 @@ def test_worker_draws_candidates_at_the_set_noise_from_its_episode(factory, data
     real = trainer.worker.sample_candidates
 
     def spy(*args, **kwargs):
-        seen.append(kwargs["log_std"])
+        seen.append((kwargs["log_std"], kwargs["noisy_steps"]))
         return real(*args, **kwargs)
 
     monkeypatch.setattr(trainer.worker, "sample_candidates", spy)
     config = TransferConfig(task=TASK.name, budget="smoke", render=False).with_overrides(
-        ["policy.candidate_log_std=-4.5", "policy.candidate_log_std_from=2"]
+        [
+            "policy.candidate_log_std=-4.5",
+            "policy.candidate_log_std_from=2",
+            "policy.candidate_noise_steps=7",
+            "policy.candidate_noise_steps_from=2",
+        ]
     )
     run = resume_or_create(factory, config, data_dir)
     emulator = Emulator(EmulatorSettings(temperature=1.0), np.random.default_rng(0))
     TransferWorker(factory, run.id, EmulatorLabeler(emulator, factory), data_dir=data_dir).run_all()
-    assert seen == [None] + [-4.5] * (config.budget_settings.max_episodes - 1)
+    assert seen == [(None, 0)] + [(-4.5, 7)] * (config.budget_settings.max_episodes - 1)
 
 
 def test_noiseless_candidates_are_the_deterministic_policy_at_random_places():
@@ -389,24 +396,45 @@ def test_noiseless_candidates_are_the_deterministic_policy_at_random_places():
 
 def test_candidates_explore_only_their_first_steps_when_asked():
     """``policy.candidate_noise_steps``: each candidate's first 5 actions are off the
-    deterministic policy's, every later one is the deterministic action, and the candidates
-    still differ (in where they are when the noise stops)."""
+    deterministic policy's and every later one is the deterministic action, so the batch
+    starts where the fully noisy batch of the same draw starts and parts from it only
+    after the noise; noiseless candidates among them follow the mean throughout. The
+    setting applies from ``candidate_noise_steps_from`` on."""
+    from trainer.policy import candidate_noise_steps
     from trainer.transfer import sample_candidates
 
     learner, _ = _learner()
     space = TASK.make_env().action_space
-    batch = sample_candidates(TASK, learner, 4, np.random.default_rng(3), noisy_steps=5)
-    for t in batch:
+
+    def on_mean(t) -> np.ndarray:
         with torch.no_grad():
             obs = torch.as_tensor(t.obs[:-1], dtype=torch.float32)
             mean = learner.model.policy._predict(obs, deterministic=True).numpy()
-        on_mean = np.all(
-            np.isclose(np.clip(mean, space.low, space.high), t.actions, atol=1e-5), axis=1
-        )
-        assert not on_mean[:5].any() and on_mean[5:].all()
-    assert len({round(float(t.obs[-1][0]), 6) for t in batch}) == 4
+        close = np.isclose(np.clip(mean, space.low, space.high), t.actions, atol=1e-5)
+        return np.all(close, axis=1)
+
+    early = sample_candidates(TASK, learner, 6, np.random.default_rng(3), noisy_steps=5)
+    noisy = sample_candidates(TASK, learner, 6, np.random.default_rng(3))
+    for e, n in zip(early, noisy, strict=True):
+        follows = on_mean(e)
+        assert not follows[:5].any() and follows[5:].all()
+        np.testing.assert_array_equal(e.obs[0], n.obs[0])  # same starts
+        assert not np.allclose(e.obs[-1], n.obs[-1])  # the noise of steps 5-49 is gone
+    assert len({round(float(t.obs[5][0]), 6) for t in early}) == 6
+    mixed = sample_candidates(
+        TASK, learner, 6, np.random.default_rng(3), noisy_steps=5, noiseless=2
+    )
+    assert sorted(int(on_mean(t)[:5].sum()) for t in mixed) == [0, 0, 0, 0, 5, 5]
+    assert all(on_mean(t)[5:].all() for t in mixed)
+
+    late = PolicySettings(candidate_noise_steps=25, candidate_noise_steps_from=7)
+    assert [candidate_noise_steps(late, i) for i in (1, 6, 7, 10)] == [0, 0, 25, 25]
     with pytest.raises(ValueError, match="candidate_noise_steps must not be negative"):
         PolicySettings(candidate_noise_steps=-1)
+    with pytest.raises(ValueError, match="candidate_noise_steps_from is an episode"):
+        PolicySettings(candidate_noise_steps_from=0)
+    with pytest.raises(ValueError, match=r"works without policy\.verdict_step"):
+        PolicySettings(candidate_noise_steps=5, verdict_step=1.0)
 
 
 def test_noiseless_candidates_must_be_fewer_than_k_and_not_mirrored():

@@ -144,7 +144,8 @@ TASK = register(
         # 0.61 against 0.68), for twice the verdicts, so it stays off. By episode 10 the half
         # of a batch the verdicts keep is worse than the deterministic policy on every seed;
         # candidates that explore only their first 25 steps from episode 7 narrow that gap
-        # and end at 0.74 +- 0.10 (6 seeds), within the spread, so that stays off too.
+        # on five of six seeds and end at 0.74 +- 0.10 (6 seeds), within the spread, so that
+        # stays off too.
         learner_overrides=(
             "policy.bc_epochs_per_episode=0",
             "policy.value_warmup_rounds=5",
