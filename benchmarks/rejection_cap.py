@@ -6,7 +6,12 @@ at least half of every batch. On the reacher that cap binds in every batch, and 
 run the kept half is worse than the deterministic policy (benchmarks/RESULTS.md, "Reacher:
 candidates that explore only early"). This runs one training in-process with the cap
 patched to ``--fraction`` of the batch, to measure whether the rule is what holds it back.
-The run's stored config does not record the patch; keep such runs in their own folders.
+Only ``train`` runs this way: under ``serve`` the verdict route would still hold to half.
+
+The run's stored config does not record the patch, so the script writes its fraction to
+``CAP_FILE`` in the data folder and refuses a folder whose store was made without it or with
+another fraction. A plain ``winnow train`` (or ``benchmarks/transfer.py``) on such a folder
+would resume it at half the cap: resume it with this script only.
 
     python benchmarks/rejection_cap.py --fraction 0.8 -- train --task reacher-two-targets \
         --emulator --no-render --seed 0 --data-dir benchmarks/out/cap80/reacher-two-targets-seed0
@@ -15,6 +20,8 @@ The run's stored config does not record the patch; keep such runs in their own f
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -22,6 +29,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+CAP_FILE = "rejection_cap.json"
+"""The fraction a data folder's run was made with, beside its store."""
 
 
 @contextmanager
@@ -33,7 +43,7 @@ def rejection_cap(fraction: float) -> Iterator[None]:
     import trainer.transfer
 
     def max_rejections(batch_size: int) -> int:
-        return int(fraction * batch_size)
+        return math.floor(fraction * batch_size + 1e-9)  # 0.57 x 100 is 57, not 56
 
     modules = (trainer.emulator, trainer.transfer, trainer.store.labeling)
     saved = [module.max_rejections for module in modules]
@@ -54,13 +64,32 @@ def main() -> None:
     if not 0.0 < args.fraction < 1.0:
         parser.error(f"--fraction must be in (0, 1), got {args.fraction}")
     argv = args.winnow[1:] if args.winnow[:1] == ["--"] else args.winnow
-    if not argv:
-        parser.error("give the `winnow` arguments after --, e.g. -- train --task ...")
+    if argv[:1] != ["train"]:
+        parser.error("give `train` and its arguments after --, e.g. -- train --task ...")
+    data = _data_dir(parser, argv)
+    cap = data / CAP_FILE
+    recorded = json.loads(cap.read_text())["fraction"] if cap.exists() else None
+    if (data / "winnow.db").exists() and recorded != args.fraction:
+        made = "without this script" if recorded is None else f"with --fraction {recorded}"
+        parser.error(f"{data} holds a run made {made}; give it a data folder of its own")
+    data.mkdir(parents=True, exist_ok=True)
+    cap.write_text(json.dumps({"fraction": args.fraction}))
     from server.cli import main as winnow
 
     with rejection_cap(args.fraction):
         code = winnow(argv)
     sys.exit(code)
+
+
+def _data_dir(parser: argparse.ArgumentParser, argv: list[str]) -> Path:
+    """The ``--data-dir`` of the ``train`` arguments (required here: the cap is recorded
+    beside the store)."""
+    for i, arg in enumerate(argv):
+        if arg == "--data-dir" and i + 1 < len(argv):
+            return Path(argv[i + 1])
+        if arg.startswith("--data-dir="):
+            return Path(arg.split("=", 1)[1])
+    parser.error("give train a --data-dir of its own for the capped run")
 
 
 if __name__ == "__main__":
