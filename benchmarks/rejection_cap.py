@@ -64,9 +64,13 @@ def main() -> None:
     if not 0.0 < args.fraction < 1.0:
         parser.error(f"--fraction must be in (0, 1), got {args.fraction}")
     argv = args.winnow[1:] if args.winnow[:1] == ["--"] else args.winnow
-    if argv[:1] != ["train"]:
+    from server.cli import build_parser
+    from server.cli import main as winnow
+
+    train = build_parser().parse_args(argv)  # winnow's own errors for bad arguments
+    if train.command != "train":
         parser.error("give `train` and its arguments after --, e.g. -- train --task ...")
-    data = _data_dir(parser, argv)
+    data = Path(train.data_dir)
     cap = data / CAP_FILE
     recorded = json.loads(cap.read_text())["fraction"] if cap.exists() else None
     if (data / "winnow.db").exists() and recorded != args.fraction:
@@ -74,22 +78,10 @@ def main() -> None:
         parser.error(f"{data} holds a run made {made}; give it a data folder of its own")
     data.mkdir(parents=True, exist_ok=True)
     cap.write_text(json.dumps({"fraction": args.fraction}))
-    from server.cli import main as winnow
 
     with rejection_cap(args.fraction):
         code = winnow(argv)
     sys.exit(code)
-
-
-def _data_dir(parser: argparse.ArgumentParser, argv: list[str]) -> Path:
-    """The ``--data-dir`` of the ``train`` arguments (required here: the cap is recorded
-    beside the store)."""
-    for i, arg in enumerate(argv):
-        if arg == "--data-dir" and i + 1 < len(argv):
-            return Path(argv[i + 1])
-        if arg.startswith("--data-dir="):
-            return Path(arg.split("=", 1)[1])
-    parser.error("give train a --data-dir of its own for the capped run")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-"""What a finished run's batches held with ``policy.rejudged_selected``: new candidates
-against the previous episode's accepted trajectories judged again.
+"""What a finished run's batches held: new candidates against the previous episode's
+accepted trajectories judged again (``policy.rejudged_selected``; none in other runs).
 
 Per episode: the new candidates' mean, std and best ``C_h`` (what the emulator judges), how many
 trajectories the batch showed again and how many of them the verdicts kept, and the mean
@@ -22,10 +22,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.stored_run import open_run  # noqa: E402
+from benchmarks.stored_run import batch_of, open_run  # noqa: E402
 from trainer.emulator import hidden_cost  # noqa: E402
-from trainer.store import get_episode, list_candidates, selected_candidates  # noqa: E402
-from trainer.types import SelectionReason, Trajectory  # noqa: E402
+from trainer.store import selected_candidates  # noqa: E402
+from trainer.types import SelectionReason  # noqa: E402
 
 
 def main() -> None:
@@ -41,20 +41,12 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for k in args.episodes:
+        episode, records, trajs = batch_of(parser, worker, k)
         with worker.factory.begin() as session:
-            episode = get_episode(session, worker.run_id, k)
-            if episode is None:
-                parser.error(f"{args.run} has no episode {k}")
-            records = list_candidates(session, episode.id)
-            chosen = {
-                c.id
-                for c, r in selected_candidates(session, episode.id)
-                if r is SelectionReason.ACCEPTED
-            }
+            members = selected_candidates(session, episode.id)
+        chosen = {c.id for c, r in members if r is SelectionReason.ACCEPTED}
         places = set(worker.sets.rejudged_places(k))
-        cost = {
-            c.id: hidden_cost(Trajectory.load(str(worker.artifacts / c.traj_path))) for c in records
-        }
+        cost = {c.id: hidden_cost(t) for c, t in zip(records, trajs, strict=True)}
         new = [cost[c.id] for c in records if c.index not in places]
         kept = sum(c.id in chosen for c in records if c.index in places)
         selected = [cost[c.id] for c in records if c.id in chosen]

@@ -7,7 +7,9 @@ import os
 from pathlib import Path
 
 from trainer.run import finished_run
+from trainer.store import CandidateRecord, EpisodeRecord, get_episode, list_candidates
 from trainer.transfer import Learner
+from trainer.types import Trajectory
 from trainer.worker import TransferWorker
 
 
@@ -33,3 +35,16 @@ def learner_after(parser: argparse.ArgumentParser, worker: TransferWorker, index
         return worker.learner_after(index)
     except LookupError as exc:
         parser.error(f"{worker.data_dir}: {exc}")
+
+
+def batch_of(
+    parser: argparse.ArgumentParser, worker: TransferWorker, index: int
+) -> tuple[EpisodeRecord, list[CandidateRecord], list[Trajectory]]:
+    """Episode ``index`` of the run, its candidates by index and their trajectories
+    (``parser.error`` if the run has no such episode)."""
+    with worker.factory.begin() as session:
+        episode = get_episode(session, worker.run_id, index)
+        if episode is None:
+            parser.error(f"{worker.data_dir} has no episode {index}")
+        records = list_candidates(session, episode.id)
+    return episode, records, [Trajectory.load(str(worker.artifacts / c.traj_path)) for c in records]

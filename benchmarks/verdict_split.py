@@ -22,8 +22,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.stored_run import open_run  # noqa: E402
-from trainer.store import effective_verdicts, get_episode, list_candidates, majority  # noqa: E402
+from benchmarks.stored_run import batch_of, open_run  # noqa: E402
+from trainer.store import effective_verdicts, majority  # noqa: E402
 from trainer.types import Trajectory, Verdict  # noqa: E402
 
 
@@ -68,13 +68,9 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|")
     for k in args.episodes:
+        episode, records, trajs = batch_of(parser, worker, k)
         with factory.begin() as session:
-            episode = get_episode(session, worker.run_id, k)
-            if episode is None:
-                parser.error(f"{args.run} has no episode {k}")
-            records = list_candidates(session, episode.id)
             given = effective_verdicts(session, episode.id)
-        trajs = [Trajectory.load(str(worker.artifacts / c.traj_path)) for c in records]
         row = split_row(trajs, [majority(given.get(c.id, {})) for c in records], args.split)
         print(
             f"| {k} | {row['accepted']} / {row['rejected']} | {row['head'][0]:.2f} +- "
